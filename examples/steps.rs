@@ -1,0 +1,25 @@
+//! Runs the paper mechanism for a number of steps (for profilers:
+//! `valgrind --tool=callgrind target/release/examples/steps 100000`).
+
+use flexcrank::{Config, Simulator};
+
+fn main() {
+    let steps: u64 = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(100_000);
+    let n_rod: usize = std::env::args()
+        .nth(2)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(2);
+    let cfg = Config {
+        n_rod,
+        ..Config::paper_max_stiffness()
+    };
+    let mut sim = Simulator::new(&cfg).expect("config");
+    let mut acc = 0.0;
+    for _ in 0..steps {
+        acc += sim.step(0.0).expect("step").mid_defl;
+    }
+    println!("{acc:e}");
+}

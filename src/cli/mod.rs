@@ -1,0 +1,80 @@
+//! Command-line parsing and the offline commands. Anything that touches
+//! files or the terminal lives here, not in the library.
+
+mod modes;
+mod section;
+mod simulate;
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Exit code for bad input (config, arguments): the user must change something.
+const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code for a failure while running (solver error, I/O).
+const EXIT_FAILURE: u8 = 1;
+
+/// An error caused by the user's input, reported with exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "flexcrank",
+    version,
+    about = "Flexible slider-crank mechanism: FEM simulation (Euler-Bernoulli beams, rigid motion plus elastic vibration)",
+    long_about = "Simulates the flexible planar slider-crank of Hać (crank and connecting rod as \
+Euler-Bernoulli beam elements, rigid-body motion plus elastic vibration, Rayleigh damping) and \
+computes tube sections from ISO 286 machining tolerances.\n\nConfigs are ROS 2 parameter files; \
+config/paper-max-stiffness.yaml and config/paper-min-stiffness.yaml hold the paper's Table 1."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    Simulate(simulate::Args),
+    Modes(modes::Args),
+    Section(section::Args),
+}
+
+/// Parses the command line and runs the command.
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => simulate::run(a),
+        Command::Modes(a) => modes::run(a),
+        Command::Section(a) => section::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("flexcrank: {e:#}");
+            if is_bad_input(&e) {
+                ExitCode::from(EXIT_BAD_INPUT)
+            } else {
+                ExitCode::from(EXIT_FAILURE)
+            }
+        }
+    }
+}
+
+fn is_bad_input(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.is::<BadInput>()
+            || c.is::<flexcrank::ConfigError>()
+            || c.is::<flexcrank::section::SectionError>()
+    })
+}
+
+/// Reads and checks a config file for the node `flexcrank`.
+pub fn load_config(path: &Path) -> anyhow::Result<flexcrank::Config> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| BadInput(format!("cannot read config {}: {e}", path.display())))?;
+    flexcrank::Config::from_yaml(&text, "flexcrank")
+        .map_err(|e| anyhow::Error::new(e).context(format!("in {}", path.display())))
+}

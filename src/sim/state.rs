@@ -1,0 +1,65 @@
+//! What the simulator reports after each step.
+
+use crate::fem::mesh::Link;
+
+/// Deflection of one node, as seen from one link.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct NodeDeflection {
+    /// Elastic displacement along global x, m.
+    pub u: f64,
+    /// Elastic displacement along global y, m.
+    pub w: f64,
+    /// Elastic rotation (of this link's cross-section at the node), rad.
+    pub theta: f64,
+    /// Elastic displacement along the link (e), m.
+    pub axial: f64,
+    /// Elastic displacement across the link (n = e turned +90°), m.
+    pub transverse: f64,
+}
+
+/// Static description of a reported node.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct NodeInfo {
+    /// The link this view of the node belongs to.
+    pub link: Link,
+    /// Chain node number (paper numbering, O = 1).
+    pub number: usize,
+    /// Arc length from the link's first node, m.
+    pub s: f64,
+}
+
+/// The mechanism's state after a step (SI units; angles not wrapped).
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Steps taken since the start or the last reset.
+    pub step: u64,
+    /// Simulation time, s (step · dt).
+    pub time: f64,
+    /// Crank angle φ, rad.
+    pub phi: f64,
+    /// Crank speed φ̇, rad/s.
+    pub omega: f64,
+    /// Crank acceleration φ̈, rad/s².
+    pub alpha: f64,
+    /// Rod angle ψ from +x, rad.
+    pub psi: f64,
+    /// Rod angular velocity ψ̇, rad/s.
+    pub psi_dot: f64,
+    /// Slider position x_B, m.
+    pub slider_x: f64,
+    /// Slider velocity ẋ_B, m/s.
+    pub slider_v: f64,
+    /// Torque applied over the last step, N·m (law at the step's end plus command).
+    pub torque: f64,
+    /// The supplied (command) part of it, N·m.
+    pub torque_command: f64,
+    /// Elastic DOFs x (eq. 12 order), m or rad.
+    pub elastic: Vec<f64>,
+    /// Their rates ẋ.
+    pub elastic_rate: Vec<f64>,
+    /// Per node (crank nodes, then rod nodes): global and link-local deflections.
+    pub nodes: Vec<NodeDeflection>,
+    /// Transverse elastic deflection of the rod midspan relative to the
+    /// chord A–B, m, positive along n = e turned +90° (e from A to B).
+    pub mid_defl: f64,
+}

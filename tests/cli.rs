@@ -1,0 +1,265 @@
+//! The command-line interface, run as a user would run it.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use flexcrank::{Config, Simulator};
+
+fn flexcrank(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flexcrank"))
+        .args(args)
+        .output()
+        .expect("run flexcrank")
+}
+
+fn preset(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("config")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The run failed with `code` and said `text` on stderr.
+fn assert_failed(o: &Output, code: i32, text: &str) {
+    assert_eq!(o.status.code(), Some(code), "{}", stderr(o));
+    assert!(
+        stderr(o).contains(text),
+        "expected `{text}` in: {}",
+        stderr(o)
+    );
+}
+
+/// The CSV holds the header of the issue, one row per sample, and exactly
+/// the numbers the library computes (round-trip formatting).
+#[test]
+fn simulate_writes_the_documented_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.csv");
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        &preset("paper-max-stiffness.yaml"),
+        "--duration",
+        "0.05",
+        "--output",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert_eq!(
+        header,
+        "t,phi,omega,alpha,psi,slider_x,slider_v,torque,mid_defl,u2,w2,theta2_crank,theta2_rod,u3,w3,theta3,u4,theta4"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 51, "t = 0 and every millisecond to 0.05 s");
+    assert!(rows.iter().all(|r| r.len() == 18));
+    assert!((rows[50][0] - 0.05).abs() < 1e-15);
+    let mut sim = Simulator::new(&Config::paper_max_stiffness()).unwrap();
+    for _ in 0..5000 {
+        sim.step(0.0).unwrap();
+    }
+    let s = sim.state();
+    let last = &rows[50];
+    assert_eq!(last[1].to_bits(), s.phi.to_bits());
+    assert_eq!(last[8].to_bits(), s.mid_defl.to_bits());
+    for (a, b) in last[9..].iter().zip(&s.elastic) {
+        assert_eq!(a.to_bits(), b.to_bits());
+    }
+    assert!(!dir.path().join("run.csv.partial").exists());
+}
+
+#[test]
+fn sample_interval_zero_writes_every_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("all.csv");
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        &preset("paper-min-stiffness.yaml"),
+        "--duration",
+        "0.001",
+        "--output",
+        out.to_str().unwrap(),
+        "--sample-interval",
+        "0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap().lines().count(),
+        1 + 101
+    );
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        &preset("paper-min-stiffness.yaml"),
+        "--duration",
+        "0.001",
+        "--output",
+        out.to_str().unwrap(),
+        "--sample-interval",
+        "0.000015",
+    ]);
+    assert_failed(&o, 2, "not a whole multiple");
+}
+
+/// Bad configs exit 2 with one message naming the key and the rule.
+#[test]
+fn bad_config_is_refused_with_the_key_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(preset("paper-max-stiffness.yaml")).unwrap();
+    let cases = [
+        (base.replace("n_rod: 2 ", "n_rod: 3 "), "mesh.n_rod"),
+        (base.replace("length: 0.4 ", "length: 0.09 "), "rod.length"),
+        (base.replace("dt: 1.0e-5", "dt: -1.0e-5"), "dt"),
+        (
+            base.replace(
+                "density: 2710.0           # kg/m^3\n    rod",
+                "densty: 2710.0\n    rod",
+            ),
+            "densty",
+        ),
+        (base.replace("      mass: 0.2", "      # no mass"), "mass"),
+        ("flexcrank: [".to_string(), "YAML"),
+    ];
+    for (i, (text, named)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("bad{i}.yaml"));
+        std::fs::write(&path, text).unwrap();
+        let o = flexcrank(&[
+            "simulate",
+            "--config",
+            path.to_str().unwrap(),
+            "--duration",
+            "0.01",
+            "--output",
+            dir.path().join("x.csv").to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "case {i}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains(named), "case {i}: {e}");
+        assert_eq!(e.trim().lines().count(), 1, "one message: {e}");
+        assert!(!e.contains("panicked"));
+    }
+    let o = flexcrank(&["modes", "--config", "/nonexistent/x.yaml"]);
+    assert_failed(&o, 2, "/nonexistent/x.yaml");
+}
+
+#[test]
+fn unwritable_output_is_a_clear_error() {
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        &preset("paper-max-stiffness.yaml"),
+        "--duration",
+        "0.01",
+        "--output",
+        "/nonexistent-dir/run.csv",
+    ]);
+    assert_failed(&o, 1, "/nonexistent-dir/run.csv");
+}
+
+#[test]
+fn modes_json_lists_frequencies() {
+    let o = flexcrank(&[
+        "modes",
+        "--config",
+        &preset("paper-max-stiffness.yaml"),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let f: Vec<f64> = v["frequencies_hz"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(f.len(), 9);
+    assert!(f.windows(2).all(|w| w[0] <= w[1]));
+    // Same as the library (to round-off: the binary and the test are
+    // compiled separately, and the eigen-solver's sums may be ordered differently).
+    let lib = flexcrank::Model::new(&Config::paper_max_stiffness())
+        .modes(0.0)
+        .unwrap();
+    for (a, b) in f.iter().zip(&lib) {
+        assert!((a - b.frequency_hz).abs() < 1e-12 * b.frequency_hz);
+    }
+    let o = flexcrank(&[
+        "modes",
+        "--config",
+        &preset("paper-min-stiffness.yaml"),
+        "--angle",
+        "-1.2",
+        "--count",
+        "3",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["frequencies_hz"].as_array().unwrap().len(), 3);
+    assert_eq!(v["damping_ratios"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn section_json_has_the_three_tubes() {
+    let o = flexcrank(&[
+        "section",
+        "--outer-diameter",
+        "16",
+        "--inner-diameter",
+        "10",
+        "--outer-grade",
+        "IT11",
+        "--inner-grade",
+        "IT12",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in ["nominal", "min_stiffness", "max_stiffness"] {
+        for field in [
+            "outer_diameter_mm",
+            "inner_diameter_mm",
+            "wall_mm",
+            "area_m2",
+            "second_moment_m4",
+        ] {
+            assert!(v[key][field].is_f64(), "{key}.{field}");
+        }
+    }
+    assert!((v["min_stiffness"]["wall_mm"].as_f64().unwrap() - 2.87).abs() < 1e-12);
+    assert!((v["max_stiffness"]["wall_mm"].as_f64().unwrap() - 3.0).abs() < 1e-12);
+    let o = flexcrank(&[
+        "section",
+        "--outer-diameter",
+        "16",
+        "--inner-diameter",
+        "10",
+        "--outer-grade",
+        "IT30",
+        "--inner-grade",
+        "IT12",
+    ]);
+    assert_failed(&o, 2, "IT30");
+}
+
+#[test]
+fn every_command_explains_itself() {
+    for cmd in [
+        vec!["--help"],
+        vec!["simulate", "--help"],
+        vec!["modes", "--help"],
+        vec!["section", "--help"],
+    ] {
+        let o = flexcrank(&cmd);
+        assert!(o.status.success());
+        assert!(String::from_utf8_lossy(&o.stdout).len() > 200, "{cmd:?}");
+    }
+}

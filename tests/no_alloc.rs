@@ -1,0 +1,64 @@
+//! `Simulator::step` performs no heap allocation: a counting global
+//! allocator (this test binary only) sees zero allocations across steps.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use flexcrank::{Config, Simulator, TorqueSource};
+
+struct Counting;
+
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// One test only in this binary, so no other test thread allocates meanwhile.
+#[test]
+fn step_does_not_allocate() {
+    for n_rod in [2, 32] {
+        let cfg = Config {
+            n_rod,
+            torque_source: TorqueSource::LawPlusCommand,
+            ..Config::paper_max_stiffness()
+        };
+        let mut sim = Simulator::new(&cfg).unwrap();
+        sim.step(0.0).unwrap();
+        let before = ALLOCS.load(Ordering::SeqCst);
+        let mut acc = 0.0;
+        for i in 0..10_000 {
+            acc += sim.step(0.01 * (i % 7) as f64).unwrap().mid_defl;
+        }
+        // The error path must not allocate either.
+        assert!(sim.step(f64::NAN).is_err());
+        let after = ALLOCS.load(Ordering::SeqCst);
+        assert!(acc.is_finite());
+        assert_eq!(
+            after - before,
+            0,
+            "n_rod = {n_rod}: {} allocations in 10 000 steps",
+            after - before
+        );
+    }
+    // The counter does count: a Vec allocates.
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let v = std::hint::black_box(vec![1u8; 100]);
+    assert!(ALLOCS.load(Ordering::SeqCst) > before && v.len() == 100);
+}
