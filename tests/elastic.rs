@@ -283,3 +283,84 @@ fn paper_case_min_stiffness_deflects_more() {
     // history, so only a visible (> 1 %) difference is asserted.
     assert!(ratio > 1.01, "min/max peak ratio {ratio} ({peaks:?})");
 }
+
+/// Energy bookkeeping of the mechanism's elastic system with damping.
+/// With M(t), K(t) following the configuration, the elastic energy
+/// E = ½ẋᵀMẋ + ½xᵀKx changes as
+/// dE/dt = ẋᵀf − ẋᵀCẋ + ½ẋᵀṀẋ + ½xᵀK̇x  (f = −Mẍ₀, Ṁ = (dM/dφ)φ̇).
+/// The powers are evaluated from the simulator's states every step
+/// (dM/dφ, dK/dφ by central differences, h = 1e-6 rad) and integrated by
+/// the trapezoidal rule. Over 0.1 s the balance must close to 1e-3 of the
+/// energy that flowed in and out (∫|ẋᵀf|). The residual is the scheme's
+/// O(Δt²) error: 2.4e-7, 5.9e-8, 1.5e-8 J for Δt = 2e-5, 1e-5, 5e-6 s
+/// (measured), against a bound of 3.6e-7 J here.
+#[test]
+fn elastic_energy_balance_with_damping() {
+    let cfg = Config {
+        damping_beta: 3e-5,
+        damping_alpha: 20.0,
+        initial_speed: 30.0,
+        ..Config::paper_max_stiffness()
+    };
+    let model = Model::new(&cfg);
+    let mesh = model.mesh();
+    let n = mesh.n_dof();
+    let mut sim = Simulator::new(&cfg).unwrap();
+    let (mut m, mut k) = (mesh.new_band(), mesh.new_band());
+    let (mut mp, mut kp, mut mm, mut km) = (
+        mesh.new_band(),
+        mesh.new_band(),
+        mesh.new_band(),
+        mesh.new_band(),
+    );
+    let mut f = vec![0.0; n];
+    let (mut t1, mut t2) = (vec![0.0; n], vec![0.0; n]);
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let damping = model.damping();
+    let mut sample = |s: &flexcrank::State| -> (f64, f64, f64, f64) {
+        let (x, v) = (&s.elastic, &s.elastic_rate);
+        model.assemble(s.phi, &mut m, &mut k);
+        let h = 1e-6;
+        model.assemble(s.phi + h, &mut mp, &mut kp);
+        model.assemble(s.phi - h, &mut mm, &mut km);
+        model.inertial_load(&model.motion(s.phi, s.omega, 0.0), &mut f);
+        m.mul_vec(v, &mut t1);
+        k.mul_vec(x, &mut t2);
+        let energy = 0.5 * dot(v, &t1) + 0.5 * dot(x, &t2);
+        let p_in = dot(v, &f);
+        k.mul_vec(v, &mut t2);
+        let p_damp = damping.alpha * dot(v, &t1) + damping.beta * dot(v, &t2);
+        // ½ẋᵀṀẋ + ½xᵀK̇x with Ṁ = (M(φ+h) − M(φ−h))/(2h) · φ̇
+        mp.mul_vec(v, &mut t1);
+        mm.mul_vec(v, &mut t2);
+        let vmv = dot(v, &t1) - dot(v, &t2);
+        kp.mul_vec(x, &mut t1);
+        km.mul_vec(x, &mut t2);
+        let xkx = dot(x, &t1) - dot(x, &t2);
+        let p_param = 0.5 * (vmv + xkx) / (2.0 * h) * s.omega;
+        (energy, p_in, p_damp, p_param)
+    };
+    let dt = cfg.dt;
+    let mut prev = sample(&sim.state().clone());
+    let e0 = prev.0;
+    let (mut w_in, mut w_damp, mut w_param, mut w_abs) = (0.0, 0.0, 0.0, 0.0);
+    for _ in 0..10_000 {
+        let s = sim.step(0.0).unwrap().clone();
+        let cur = sample(&s);
+        w_in += 0.5 * dt * (prev.1 + cur.1);
+        w_damp += 0.5 * dt * (prev.2 + cur.2);
+        w_param += 0.5 * dt * (prev.3 + cur.3);
+        w_abs += 0.5 * dt * (prev.1.abs() + cur.1.abs());
+        prev = cur;
+    }
+    let residual = prev.0 - e0 - (w_in - w_damp + w_param);
+    eprintln!(
+        "E = {:.4e} J, ∫ẋᵀf = {w_in:.4e}, dissipated {w_damp:.4e}, parametric {w_param:.4e}, residual {residual:.2e} (of ∫|ẋᵀf| = {w_abs:.3e})",
+        prev.0
+    );
+    assert!(w_damp > 0.3 * w_in, "damping should matter in this test");
+    assert!(
+        residual.abs() < 1e-3 * w_abs,
+        "residual {residual} of {w_abs}"
+    );
+}
