@@ -4,8 +4,8 @@
 //! time.
 //!
 //! Layers, data flowing one way:
-//! [`section`] → [`fem`] → [`mechanism`] → [`solver`] → [`sim`] → command
-//! line (`src/cli`). Everything here is plain numerics: no I/O, no async,
+//! [`section`] → [`fem`] → [`mechanism`] → [`solver`] → [`sim`] → [`study`]
+//! → command line (`src/cli`). Everything here is plain numerics: no I/O, no async,
 //! no DDS.
 
 #![warn(missing_docs)]
@@ -16,6 +16,7 @@ pub mod mechanism;
 pub mod section;
 pub mod sim;
 pub mod solver;
+pub mod study;
 
 pub use config::{Config, ConfigError, TorqueSource};
 pub use sim::{Model, Simulator, State, StepError};

@@ -2,8 +2,12 @@
 //! files or the terminal lives here, not in the library.
 
 mod modes;
+mod output;
+mod paper;
+mod plot;
 mod section;
 mod simulate;
+mod tolerance;
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -40,6 +44,8 @@ enum Command {
     Simulate(simulate::Args),
     Modes(modes::Args),
     Section(section::Args),
+    Paper(paper::Args),
+    Tolerance(tolerance::Args),
 }
 
 /// Parses the command line and runs the command.
@@ -49,6 +55,8 @@ pub fn run() -> ExitCode {
         Command::Simulate(a) => simulate::run(a),
         Command::Modes(a) => modes::run(a),
         Command::Section(a) => section::run(a),
+        Command::Paper(a) => paper::run(a),
+        Command::Tolerance(a) => tolerance::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,14 +1,11 @@
 //! `flexcrank simulate`: an offline run to CSV.
 
-use std::fs::File;
-use std::io::{BufWriter, IsTerminal, Write};
-use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::path::PathBuf;
 
 use anyhow::Context;
-use flexcrank::{Simulator, State};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use flexcrank::Simulator;
 
+use super::output::{CsvOut, Progress};
 use super::{load_config, BadInput};
 
 /// Runs the mechanism for a given time and writes the response to CSV.
@@ -73,7 +70,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         steps_for(a.sample_interval, dt, "--sample-interval")?.max(1)
     };
     let mut sim = Simulator::new(&config).context("cannot start the simulator")?;
-    let mut out = CsvOut::create(&a.output, &sim)?;
+    let mut out = CsvOut::create(&a.output, sim.dof_names())?;
     out.row(sim.state())?;
     let bar = Progress::new(total);
     for n in 1..=total {
@@ -95,119 +92,4 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.output.display()
     );
     Ok(())
-}
-
-/// Writes `v` as the shortest text that parses back to the same bits:
-/// plain decimals for moderate magnitudes, exponent form for small or
-/// large ones (elastic DOFs are ~1e-6 m).
-fn write_number(w: &mut impl Write, v: f64) -> std::io::Result<()> {
-    let a = v.abs();
-    if v == 0.0 || (1e-3..1e7).contains(&a) {
-        write!(w, "{v}")
-    } else {
-        write!(w, "{v:e}")
-    }
-}
-
-/// A CSV file written to `<name>.partial` and renamed on success, so a
-/// reader never sees a torn file.
-struct CsvOut {
-    w: BufWriter<File>,
-    tmp: PathBuf,
-    dest: PathBuf,
-}
-
-impl CsvOut {
-    fn create(dest: &Path, sim: &Simulator) -> anyhow::Result<Self> {
-        let mut tmp = dest.as_os_str().to_owned();
-        tmp.push(".partial");
-        let tmp = PathBuf::from(tmp);
-        let f = File::create(&tmp)
-            .with_context(|| format!("cannot create output {}", tmp.display()))?;
-        let mut w = BufWriter::with_capacity(1 << 20, f);
-        write!(w, "t,phi,omega,alpha,psi,slider_x,slider_v,torque,mid_defl")?;
-        for n in sim.dof_names() {
-            write!(w, ",{n}")?;
-        }
-        writeln!(w)?;
-        Ok(CsvOut {
-            w,
-            tmp,
-            dest: dest.to_path_buf(),
-        })
-    }
-
-    fn row(&mut self, s: &State) -> anyhow::Result<()> {
-        let w = &mut self.w;
-        let head = [
-            s.time, s.phi, s.omega, s.alpha, s.psi, s.slider_x, s.slider_v, s.torque, s.mid_defl,
-        ];
-        head.iter()
-            .chain(&s.elastic)
-            .enumerate()
-            .try_for_each(|(i, &v)| {
-                if i > 0 {
-                    w.write_all(b",")?;
-                }
-                write_number(w, v)
-            })
-            .and_then(|_| writeln!(w))
-            .with_context(|| format!("cannot write {}", self.tmp.display()))
-    }
-
-    fn finish(self) -> anyhow::Result<()> {
-        let file = self
-            .w
-            .into_inner()
-            .map_err(|e| e.into_error())
-            .with_context(|| format!("cannot write {}", self.tmp.display()))?;
-        file.sync_all()
-            .with_context(|| format!("cannot flush {}", self.tmp.display()))?;
-        std::fs::rename(&self.tmp, &self.dest).with_context(|| {
-            format!(
-                "cannot rename {} to {}",
-                self.tmp.display(),
-                self.dest.display()
-            )
-        })
-    }
-}
-
-/// A progress bar on stderr, drawn only on a terminal and only once the run
-/// has taken more than a second.
-pub struct Progress {
-    bar: ProgressBar,
-    start: Instant,
-    shown: std::cell::Cell<bool>,
-    tty: bool,
-}
-
-impl Progress {
-    pub fn new(total: u64) -> Self {
-        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
-        bar.set_style(
-            ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        Progress {
-            bar,
-            start: Instant::now(),
-            shown: std::cell::Cell::new(false),
-            tty: std::io::stderr().is_terminal(),
-        }
-    }
-
-    pub fn set(&self, pos: u64) {
-        if self.tty && !self.shown.get() && self.start.elapsed() > Duration::from_secs(1) {
-            self.bar.set_draw_target(ProgressDrawTarget::stderr());
-            self.shown.set(true);
-        }
-        self.bar.set_position(pos);
-    }
-
-    pub fn finish(&self) {
-        if self.shown.get() {
-            self.bar.finish_and_clear();
-        }
-    }
 }

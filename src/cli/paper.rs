@@ -1,0 +1,335 @@
+//! `flexcrank paper`: the paper's Table 1 and Figure 3, reproduced.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use flexcrank::sim::Model;
+use flexcrank::study::{self, RunSummary, Table1Row};
+use flexcrank::Config;
+use plotters::style::RGBColor;
+
+use super::output::{write_atomic, CsvOut, ProgressGroup};
+use super::plot::{save, Figure, LineFigure, Series};
+use super::simulate::steps_for;
+use super::BadInput;
+
+/// Reproduces the paper: Table 1 recomputed from ISO 286 beside the printed
+/// values, both stiffness cases simulated (the presets
+/// config/paper-max-stiffness.yaml and config/paper-min-stiffness.yaml,
+/// built in), Figure 3 redrawn (rod midspan deflection, node 3, against
+/// time; also zoomed on the start-up and on the last revolution), and a
+/// markdown summary. Writes into DIR: summary.md, table1.csv,
+/// max-stiffness.csv, min-stiffness.csv (every solver step), figure3*.png
+/// and figure3*.svg. The two runs go in parallel.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Output directory (created if missing; files in it are replaced).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Simulated time per case, s.
+    #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+    duration: f64,
+}
+
+/// One simulated case.
+struct Case {
+    name: &'static str,
+    label: &'static str,
+    config: Config,
+    color: RGBColor,
+    /// (t, mid_defl in µm) every step.
+    trace: Vec<(f64, f64)>,
+    /// (t, φ) every step.
+    angle: Vec<(f64, f64)>,
+    summary: Option<RunSummary>,
+}
+
+const BLUE: RGBColor = RGBColor(31, 90, 180);
+const RED: RGBColor = RGBColor(200, 40, 40);
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if !(a.duration.is_finite() && a.duration > 0.0) {
+        return Err(BadInput(format!(
+            "--duration {} must be a positive number of seconds",
+            a.duration
+        ))
+        .into());
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create output directory {}", a.out.display()))?;
+    let table = study::table1()?;
+    let mut cases = [
+        Case {
+            name: "max-stiffness",
+            label: "maximal stiffness (wall 3.00 mm)",
+            config: Config::paper_max_stiffness(),
+            color: BLUE,
+            trace: Vec::new(),
+            angle: Vec::new(),
+            summary: None,
+        },
+        Case {
+            name: "min-stiffness",
+            label: "minimal stiffness (wall 2.87 mm)",
+            config: Config::paper_min_stiffness(),
+            color: RED,
+            trace: Vec::new(),
+            angle: Vec::new(),
+            summary: None,
+        },
+    ];
+    let steps = steps_for(a.duration, cases[0].config.dt, "--duration")?;
+    let group = ProgressGroup::new();
+    std::thread::scope(|scope| -> anyhow::Result<()> {
+        let handles: Vec<_> = cases
+            .iter_mut()
+            .map(|case| {
+                let bar = group.bar(steps, case.name);
+                let out = a.out.join(format!("{}.csv", case.name));
+                scope.spawn(move || simulate_case(case, steps, &out, &bar))
+            })
+            .collect();
+        for h in handles {
+            h.join()
+                .map_err(|_| anyhow::anyhow!("a simulation thread panicked"))??;
+        }
+        Ok(())
+    })?;
+    let mut written = vec![
+        a.out.join("summary.md"),
+        a.out.join("max-stiffness.csv"),
+        a.out.join("min-stiffness.csv"),
+    ];
+    written.extend(figures(&a.out, &cases)?);
+    write_atomic(&a.out.join("table1.csv"), table1_csv(&table).as_bytes())?;
+    written.push(a.out.join("table1.csv"));
+    let summary = summary_md(&table, &cases, a.duration, &written)?;
+    write_atomic(&a.out.join("summary.md"), summary.as_bytes())?;
+    print!("{summary}");
+    Ok(())
+}
+
+fn simulate_case(
+    case: &mut Case,
+    steps: u64,
+    out: &Path,
+    bar: &super::output::Progress,
+) -> anyhow::Result<()> {
+    let sim_names = flexcrank::Simulator::new(&case.config)
+        .context("cannot start the simulator")?
+        .dof_names()
+        .to_vec();
+    let mut csv = CsvOut::create(out, &sim_names)?;
+    case.trace.reserve(steps as usize + 1);
+    case.angle.reserve(steps as usize + 1);
+    let mut failure = None;
+    let mut n = 0u64;
+    let summary = study::run(&case.config, steps, |s| {
+        case.trace.push((s.time, s.mid_defl * 1e6));
+        case.angle.push((s.time, s.phi));
+        if failure.is_none() {
+            if let Err(e) = csv.row(s) {
+                failure = Some(e);
+            }
+        }
+        n += 1;
+        if n % 4096 == 0 {
+            bar.set(n);
+        }
+    })
+    .with_context(|| format!("simulating {}", case.name))?;
+    bar.finish();
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    csv.finish()?;
+    case.summary = Some(summary);
+    Ok(())
+}
+
+fn figures(dir: &Path, cases: &[Case]) -> anyhow::Result<Vec<PathBuf>> {
+    let t_end = cases[0].trace.last().map_or(0.0, |p| p.0);
+    // The last revolution of the stiff case's crank.
+    let phi = &cases[0].angle;
+    let phi_end = phi.last().map_or(0.0, |p| p.1);
+    let t_rev = phi
+        .iter()
+        .rev()
+        .find(|p| p.1 <= phi_end - 2.0 * std::f64::consts::PI)
+        .map_or(0.0, |p| p.0);
+    let windows = [
+        (
+            "figure3",
+            "Midspan deflection of the connecting rod (node 3)".to_string(),
+            (0.0, t_end),
+        ),
+        (
+            "figure3_startup",
+            "Start-up transient: midspan deflection (node 3)".to_string(),
+            (0.0, t_end.min(0.05)),
+        ),
+        (
+            "figure3_last_revolution",
+            format!("Last crank revolution ({t_rev:.3} s to {t_end:.3} s): midspan deflection"),
+            (t_rev, t_end),
+        ),
+    ];
+    let mut out = Vec::new();
+    for (stem, title, range) in windows {
+        let fig = LineFigure {
+            title: &title,
+            x_label: "time, s",
+            y_label: "rod midspan deflection, µm",
+            series: cases
+                .iter()
+                .map(|c| Series {
+                    label: c.label,
+                    color: c.color,
+                    points: &c.trace,
+                })
+                .collect(),
+            x_range: if range.1 > range.0 {
+                range
+            } else {
+                (0.0, t_end.max(1e-9))
+            },
+        };
+        out.extend(save(&dir.join(stem), &Figure::Lines(fig))?);
+    }
+    Ok(out)
+}
+
+fn table1_csv(rows: &[Table1Row]) -> String {
+    let mut s = String::from(
+        "section,outer_diameter_mm,inner_diameter_mm,wall_mm,area_m2,second_moment_m4,paper_area_m2,paper_second_moment_m4,area_rel_diff,second_moment_rel_diff\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e}",
+            r.name,
+            r.tube.outer_diameter_mm,
+            r.tube.inner_diameter_mm,
+            r.tube.wall_mm,
+            r.tube.area_m2,
+            r.tube.second_moment_m4,
+            r.paper.0,
+            r.paper.1,
+            r.rel_diff.0,
+            r.rel_diff.1
+        );
+    }
+    s
+}
+
+fn summary_md(
+    table: &[Table1Row],
+    cases: &[Case],
+    duration: f64,
+    files: &[PathBuf],
+) -> anyhow::Result<String> {
+    let mut s = String::new();
+    let _ = writeln!(s, "# The paper reproduced: Table 1 and Figure 3\n");
+    let _ = writeln!(
+        s,
+        "## Table 1 recomputed (ISO 286: Ø16 IT11 outside, Ø10 IT12 inside)\n"
+    );
+    let _ = writeln!(
+        s,
+        "| section | outer mm | inner mm | wall mm | A m² (computed) | A m² (Table 1) | ΔA | I m⁴ (computed) | I m⁴ (Table 1) | ΔI | diameters |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in table {
+        let _ = writeln!(
+            s,
+            "| {} | {:.3} | {:.3} | {:.3} | {:.4e} | {:.3e} | {:+.2} % | {:.4e} | {:.3e} | {:+.2} % | {} |",
+            r.name,
+            r.tube.outer_diameter_mm,
+            r.tube.inner_diameter_mm,
+            r.tube.wall_mm,
+            r.tube.area_m2,
+            r.paper.0,
+            100.0 * r.rel_diff.0,
+            r.tube.second_moment_m4,
+            r.paper.1,
+            100.0 * r.rel_diff.1,
+            r.note
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nThe simulations use Table 1's printed values (the presets), as the paper did.\n"
+    );
+    let _ = writeln!(
+        s,
+        "## Response over {duration} s (Δt = {:e} s, every step)\n",
+        cases[0].config.dt
+    );
+    let _ = writeln!(s, "| case | peak abs(mid_defl) µm | at t s | crank speed at end rad/s | max crank speed rad/s | crank angle at end rad |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let mut peaks = Vec::new();
+    for c in cases {
+        let r = c.summary.context("a case did not run")?;
+        peaks.push(r.peak_mid_defl);
+        let _ = writeln!(
+            s,
+            "| {} | {:.4} | {:.5} | {:.3} | {:.3} | {:.3} |",
+            c.name,
+            r.peak_mid_defl * 1e6,
+            r.t_peak,
+            r.omega_end,
+            r.omega_max,
+            r.phi_end
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nPeak ratio, min-stiffness / max-stiffness: {:.4}\n",
+        peaks[1] / peaks[0]
+    );
+    let _ = writeln!(
+        s,
+        "## Natural frequencies at φ = 0 and the damping ratio β gives them\n"
+    );
+    let _ = writeln!(
+        s,
+        "ζ = α/(2ω) + βω/2 with α = {} 1/s, β = {} s.\n",
+        cases[0].config.damping_alpha, cases[0].config.damping_beta
+    );
+    let _ = writeln!(
+        s,
+        "| mode | {} Hz | ζ | {} Hz | ζ |",
+        cases[0].name, cases[1].name
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    let modes: Vec<_> = cases
+        .iter()
+        .map(|c| {
+            let m = Model::new(&c.config);
+            m.modes(0.0).map(|v| (v, m.damping()))
+        })
+        .collect::<Result<_, _>>()?;
+    for i in 0..4.min(modes[0].0.len()) {
+        let row: Vec<String> = modes
+            .iter()
+            .map(|(m, d)| {
+                format!(
+                    "{:.2} | {:.3e}",
+                    m[i].frequency_hz,
+                    d.damping_ratio(m[i].omega)
+                )
+            })
+            .collect();
+        let _ = writeln!(s, "| {} | {} |", i + 1, row.join(" | "));
+    }
+    let _ = writeln!(s, "\n## Files\n");
+    for f in files {
+        let name = f
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        let _ = writeln!(s, "- {name}");
+    }
+    let _ = writeln!(s, "\n![Figure 3](figure3.png)");
+    Ok(s)
+}

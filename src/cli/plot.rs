@@ -1,0 +1,223 @@
+//! Figures as PNG and SVG (plotters), 1200 × 700 pixels.
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use anyhow::anyhow;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+
+use super::output::{partial_path, write_atomic};
+
+/// Size of every figure, pixels.
+pub const SIZE: (u32, u32) = (1200, 700);
+
+/// One line of a figure.
+pub struct Series<'a> {
+    /// Legend text.
+    pub label: &'a str,
+    /// Line colour.
+    pub color: RGBColor,
+    /// (x, y) points, x increasing.
+    pub points: &'a [(f64, f64)],
+}
+
+/// A line figure.
+pub struct LineFigure<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// x-axis label.
+    pub x_label: &'a str,
+    /// y-axis label.
+    pub y_label: &'a str,
+    /// The lines.
+    pub series: Vec<Series<'a>>,
+    /// The x window shown.
+    pub x_range: (f64, f64),
+}
+
+fn fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The PNG backend draws text with ab_glyph from this embedded font.
+        if register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular()).is_err() {
+            eprintln!("flexcrank: warning: embedded font rejected; figures will lack text");
+        }
+    });
+}
+
+/// Keeps, per horizontal pixel bucket, the first, smallest and largest
+/// point, so a line of 10⁵ points draws as its true envelope in ~3·buckets.
+pub fn envelope(points: &[(f64, f64)], x: (f64, f64), buckets: usize) -> Vec<(f64, f64)> {
+    let inside: Vec<&(f64, f64)> = points.iter().filter(|p| p.0 >= x.0 && p.0 <= x.1).collect();
+    if inside.len() <= 3 * buckets {
+        return inside.into_iter().copied().collect();
+    }
+    let width = (x.1 - x.0) / buckets as f64;
+    let mut out = Vec::with_capacity(3 * buckets);
+    let mut i = 0;
+    while i < inside.len() {
+        let b = ((inside[i].0 - x.0) / width) as usize;
+        let mut j = i;
+        let (mut lo, mut hi) = (inside[i], inside[i]);
+        while j < inside.len() && (((inside[j].0 - x.0) / width) as usize) == b {
+            if inside[j].1 < lo.1 {
+                lo = inside[j];
+            }
+            if inside[j].1 > hi.1 {
+                hi = inside[j];
+            }
+            j += 1;
+        }
+        let mut pts = [*inside[i], *lo, *hi];
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        out.extend(pts);
+        i = j;
+    }
+    out
+}
+
+fn draw_lines<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    fig: &LineFigure,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    root.fill(&WHITE)?;
+    let lines: Vec<Vec<(f64, f64)>> = fig
+        .series
+        .iter()
+        .map(|s| envelope(s.points, fig.x_range, SIZE.0 as usize))
+        .collect();
+    let (mut y0, mut y1) = lines
+        .iter()
+        .flatten()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.1), b.max(p.1))
+        });
+    if !(y0.is_finite() && y1.is_finite()) || y1 - y0 <= 0.0 {
+        (y0, y1) = (y0.min(0.0) - 1.0, y1.max(0.0) + 1.0);
+    }
+    let pad = 0.05 * (y1 - y0);
+    let mut chart = ChartBuilder::on(root)
+        .caption(fig.title, ("sans-serif", 26))
+        .margin(20)
+        .x_label_area_size(55)
+        .y_label_area_size(90)
+        .build_cartesian_2d(fig.x_range.0..fig.x_range.1, (y0 - pad)..(y1 + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc(fig.x_label)
+        .y_desc(fig.y_label)
+        .label_style(("sans-serif", 18))
+        .axis_desc_style(("sans-serif", 20))
+        .draw()?;
+    for (s, pts) in fig.series.iter().zip(lines) {
+        let color = s.color;
+        chart
+            .draw_series(LineSeries::new(pts, color.stroke_width(2)))?
+            .label(s.label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 18))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()
+}
+
+/// A histogram figure.
+pub struct HistFigure<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// x-axis label.
+    pub x_label: &'a str,
+    /// The values.
+    pub values: &'a [f64],
+    /// Number of bins.
+    pub bins: usize,
+}
+
+fn draw_hist<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    fig: &HistFigure,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    root.fill(&WHITE)?;
+    let lo = fig.values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = fig.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 0.5, lo + 0.5)
+    };
+    let width = (hi - lo) / fig.bins as f64;
+    let mut counts = vec![0u32; fig.bins];
+    for v in fig.values {
+        let b = (((v - lo) / width) as usize).min(fig.bins - 1);
+        counts[b] += 1;
+    }
+    let top = counts.iter().copied().max().unwrap_or(1).max(1);
+    let mut chart = ChartBuilder::on(root)
+        .caption(fig.title, ("sans-serif", 26))
+        .margin(20)
+        .x_label_area_size(55)
+        .y_label_area_size(70)
+        .build_cartesian_2d(lo..hi, 0u32..(top + top / 10 + 1))?;
+    chart
+        .configure_mesh()
+        .x_desc(fig.x_label)
+        .y_desc("samples")
+        .label_style(("sans-serif", 18))
+        .axis_desc_style(("sans-serif", 20))
+        .draw()?;
+    for style in [BLUE.mix(0.6).filled(), WHITE.stroke_width(2)] {
+        chart.draw_series(counts.iter().enumerate().map(|(i, &c)| {
+            let x0 = lo + width * i as f64;
+            Rectangle::new([(x0, 0), (x0 + width, c)], style)
+        }))?;
+    }
+    root.present()
+}
+
+/// What a figure draws.
+pub enum Figure<'a> {
+    /// Lines.
+    Lines(LineFigure<'a>),
+    /// A histogram.
+    Hist(HistFigure<'a>),
+}
+
+/// Writes `<stem>.png` and `<stem>.svg`; returns their paths.
+pub fn save(stem: &Path, fig: &Figure) -> anyhow::Result<Vec<PathBuf>> {
+    fonts();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    // PNG: the encoder picks the format from the extension, so the
+    // temporary file ends in .png too.
+    let tmp = partial_path(&png).with_extension("partial.png");
+    {
+        let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
+        match fig {
+            Figure::Lines(f) => draw_lines(&root, f),
+            Figure::Hist(f) => draw_hist(&root, f),
+        }
+        .map_err(|e| anyhow!("cannot draw {}: {e}", png.display()))?;
+    }
+    std::fs::rename(&tmp, &png)
+        .map_err(|e| anyhow!("cannot rename {} to {}: {e}", tmp.display(), png.display()))?;
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, SIZE).into_drawing_area();
+        match fig {
+            Figure::Lines(f) => draw_lines(&root, f),
+            Figure::Hist(f) => draw_hist(&root, f),
+        }
+        .map_err(|e| anyhow!("cannot draw {}: {e}", svg.display()))?;
+    }
+    write_atomic(&svg, text.as_bytes())?;
+    Ok(vec![png, svg])
+}
