@@ -160,6 +160,98 @@ struct RawInitial {
     speed: f64,
 }
 
+/// Defaults of the node section, and why.
+mod node_defaults {
+    /// 1 kHz: the control rate of ros2_control hardware loops.
+    pub fn publish_rate() -> f64 {
+        1000.0
+    }
+    /// Real time.
+    pub fn real_time_factor() -> f64 {
+        1.0
+    }
+    /// 10 N·m: 100× the paper's torque, far above any sane command.
+    pub fn max_torque() -> f64 {
+        10.0
+    }
+    /// 0.5 s: 500 missed 1 kHz commands.
+    pub fn command_timeout() -> f64 {
+        0.5
+    }
+    /// 1000 rad/s (~9500 rpm): the model's rigid kinematics stay valid, but
+    /// the deflections grow past the linear theory's range.
+    pub fn max_speed() -> f64 {
+        1000.0
+    }
+    /// ROS 2's default history depth.
+    pub fn qos_depth() -> i64 {
+        10
+    }
+    /// Publish /clock, as simulators do.
+    pub fn publish_clock() -> bool {
+        true
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawNode {
+    #[serde(default = "node_defaults::publish_rate")]
+    publish_rate: f64,
+    #[serde(default = "node_defaults::real_time_factor")]
+    real_time_factor: f64,
+    #[serde(default)]
+    lockstep: bool,
+    #[serde(default = "node_defaults::max_torque")]
+    max_torque: f64,
+    #[serde(default = "node_defaults::command_timeout")]
+    command_timeout: f64,
+    #[serde(default = "node_defaults::max_speed")]
+    max_speed: f64,
+    #[serde(default = "node_defaults::qos_depth")]
+    qos_depth: i64,
+    #[serde(default = "node_defaults::publish_clock")]
+    publish_clock: bool,
+}
+
+impl Default for RawNode {
+    fn default() -> Self {
+        RawNode {
+            publish_rate: node_defaults::publish_rate(),
+            real_time_factor: node_defaults::real_time_factor(),
+            lockstep: false,
+            max_torque: node_defaults::max_torque(),
+            command_timeout: node_defaults::command_timeout(),
+            max_speed: node_defaults::max_speed(),
+            qos_depth: node_defaults::qos_depth(),
+            publish_clock: node_defaults::publish_clock(),
+        }
+    }
+}
+
+/// How the ROS 2 node runs the simulator (the `node.*` parameters).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct NodeConfig {
+    /// Control ticks per second of simulated time, Hz.
+    pub publish_rate: f64,
+    /// Solver steps per tick (1 / (publish_rate · dt), a whole number).
+    pub steps_per_tick: u64,
+    /// Simulated seconds per wall second; 0 runs as fast as possible.
+    pub real_time_factor: f64,
+    /// Advance one tick per command received, then publish.
+    pub lockstep: bool,
+    /// Commands beyond ±max_torque are saturated, N·m.
+    pub max_torque: f64,
+    /// Simulated time without a command before the watchdog zeroes the command torque, s.
+    pub command_timeout: f64,
+    /// |φ̇| beyond this trips the simulation, rad/s.
+    pub max_speed: f64,
+    /// History depth of the reliable publishers.
+    pub qos_depth: usize,
+    /// Publish rosgraph_msgs/Clock on /clock.
+    pub publish_clock: bool,
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawParams {
@@ -172,6 +264,8 @@ struct RawParams {
     dt: f64,
     #[serde(default)]
     initial: RawInitial,
+    #[serde(default)]
+    node: RawNode,
 }
 
 /// The checked model configuration.
@@ -205,6 +299,8 @@ pub struct Config {
     pub initial_angle: f64,
     /// Initial crank speed, rad/s.
     pub initial_speed: f64,
+    /// The node's settings (ignored by the offline commands).
+    pub node: NodeConfig,
 }
 
 fn invalid(key: &str, value: impl ToString, rule: &str) -> ConfigError {
@@ -246,6 +342,41 @@ fn check_link(name: &str, l: &LinkConfig) -> Result<(), ConfigError> {
     positive(&format!("{name}.youngs_modulus"), l.youngs_modulus)?;
     positive(&format!("{name}.density"), l.density)?;
     Ok(())
+}
+
+fn check_node(n: &RawNode, dt: f64) -> Result<NodeConfig, ConfigError> {
+    positive("node.publish_rate", n.publish_rate)?;
+    let steps = 1.0 / (n.publish_rate * dt);
+    let whole = steps.round();
+    if whole < 1.0 || (steps - whole).abs() > 1e-6 * whole {
+        return Err(invalid(
+            "node.publish_rate",
+            n.publish_rate,
+            &format!("the control period 1/publish_rate must be a whole number of solver steps dt = {dt} s"),
+        ));
+    }
+    non_negative("node.real_time_factor", n.real_time_factor)?;
+    positive("node.max_torque", n.max_torque)?;
+    positive("node.command_timeout", n.command_timeout)?;
+    positive("node.max_speed", n.max_speed)?;
+    if !(1..=10_000).contains(&n.qos_depth) {
+        return Err(invalid(
+            "node.qos_depth",
+            n.qos_depth,
+            "must be an integer from 1 to 10000",
+        ));
+    }
+    Ok(NodeConfig {
+        publish_rate: n.publish_rate,
+        steps_per_tick: whole as u64,
+        real_time_factor: n.real_time_factor,
+        lockstep: n.lockstep,
+        max_torque: n.max_torque,
+        command_timeout: n.command_timeout,
+        max_speed: n.max_speed,
+        qos_depth: n.qos_depth as usize,
+        publish_clock: n.publish_clock,
+    })
 }
 
 impl TryFrom<RawParams> for Config {
@@ -294,6 +425,7 @@ impl TryFrom<RawParams> for Config {
         }
         finite("initial.angle", raw.initial.angle)?;
         finite("initial.speed", raw.initial.speed)?;
+        let node = check_node(&raw.node, raw.dt)?;
         Ok(Config {
             crank: raw.crank,
             rod: raw.rod,
@@ -309,12 +441,16 @@ impl TryFrom<RawParams> for Config {
             dt: raw.dt,
             initial_angle: raw.initial.angle,
             initial_speed: raw.initial.speed,
+            node,
         })
     }
 }
 
 /// The paper's maximal-stiffness mechanism, embedded in the binary.
 pub const PAPER_MAX_STIFFNESS_YAML: &str = include_str!("../config/paper-max-stiffness.yaml");
+/// The node's embedded default: the paper's max-stiffness mechanism driven
+/// by the law plus commands.
+pub const DEFAULT_YAML: &str = include_str!("../config/default.yaml");
 /// The paper's minimal-stiffness mechanism, embedded in the binary.
 pub const PAPER_MIN_STIFFNESS_YAML: &str = include_str!("../config/paper-min-stiffness.yaml");
 
@@ -332,6 +468,12 @@ impl Config {
     pub fn paper_max_stiffness() -> Self {
         Self::from_yaml(PAPER_MAX_STIFFNESS_YAML, "flexcrank")
             .expect("the embedded preset is checked by the tests")
+    }
+
+    /// The node's embedded default (config/default.yaml).
+    pub fn embedded_default() -> Self {
+        Self::from_yaml(DEFAULT_YAML, "flexcrank")
+            .expect("the embedded default is checked by the tests")
     }
 
     /// The paper's min-stiffness case (config/paper-min-stiffness.yaml).
@@ -363,13 +505,30 @@ impl Config {
 /// # Errors
 /// Invalid YAML, or no section for the node.
 pub fn ros_parameters(text: &str, node: &str) -> Result<Mapping, ConfigError> {
+    ros_parameters_for(text, &format!("/{}", node.trim_start_matches('/')))
+}
+
+/// As [`ros_parameters`] for a fully qualified node name `/ns/name`: the
+/// sections `/**`, then `name`, then `/ns/name` (or `ns/name`) apply.
+///
+/// # Errors
+/// Invalid YAML, or no section for the node.
+pub fn ros_parameters_for(text: &str, fqn: &str) -> Result<Mapping, ConfigError> {
+    let base = fqn.rsplit('/').next().unwrap_or(fqn).to_string();
+    let rel = fqn.trim_start_matches('/').to_string();
+    let node = base.as_str();
     let doc: Value = serde_yaml_ng::from_str(text).map_err(|e| ConfigError::Yaml(e.to_string()))?;
     let Value::Mapping(top) = doc else {
         return Err(ConfigError::NoSection { node: node.into() });
     };
     let mut merged = Mapping::new();
     let mut found = false;
-    let names = ["/**".to_string(), node.to_string(), format!("/{node}")];
+    let mut names = vec!["/**".to_string(), node.to_string(), format!("/{node}")];
+    for extra in [rel, fqn.to_string()] {
+        if !names.contains(&extra) {
+            names.push(extra);
+        }
+    }
     for name in &names {
         let Some(section) = top.get(Value::String(name.clone())) else {
             continue;
@@ -455,6 +614,9 @@ mod tests {
             ("dt", "-1e-5", "dt"),
             ("damping.beta", "-1", "damping.beta"),
             ("slider.mass", "-0.2", "slider.mass"),
+            ("node", "{publish_rate: 3000.0}", "node.publish_rate"),
+            ("node", "{real_time_factor: -1.0}", "node.real_time_factor"),
+            ("node", "{qos_depth: 0}", "node.qos_depth"),
         ];
         for (key, value, named) in cases {
             let err = with(key, value).unwrap_err();
@@ -480,6 +642,18 @@ mod tests {
         );
         let err = with("dt", "<remove>").unwrap_err().to_string();
         assert!(err.contains("dt"), "{err}");
+    }
+
+    #[test]
+    fn node_section_defaults_and_steps_per_tick() {
+        let c = Config::embedded_default();
+        assert_eq!(c.node.steps_per_tick, 100);
+        assert_eq!(c.torque_source, TorqueSource::LawPlusCommand);
+        let c = with("node", "{publish_rate: 500.0, lockstep: true}").unwrap();
+        assert_eq!(c.node.steps_per_tick, 200);
+        assert!(c.node.lockstep);
+        let hil = Config::from_yaml(include_str!("../config/hil.yaml"), "flexcrank").unwrap();
+        assert_eq!(hil.torque_source, TorqueSource::Command);
     }
 
     #[test]

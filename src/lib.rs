@@ -13,6 +13,7 @@
 pub mod config;
 pub mod fem;
 pub mod mechanism;
+pub mod ros;
 pub mod section;
 pub mod sim;
 pub mod solver;

@@ -2,6 +2,7 @@
 //! files or the terminal lives here, not in the library.
 
 mod modes;
+mod node;
 mod output;
 mod paper;
 mod plot;
@@ -35,12 +36,14 @@ computes tube sections from ISO 286 machining tolerances.\n\nConfigs are ROS 2 p
 config/paper-max-stiffness.yaml and config/paper-min-stiffness.yaml hold the paper's Table 1."
 )]
 struct Cli {
+    /// With no command, `flexcrank` runs the node on the embedded default config.
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    Node(node::Args),
     Simulate(simulate::Args),
     Modes(modes::Args),
     Section(section::Args),
@@ -50,13 +53,22 @@ enum Command {
 
 /// Parses the command line and runs the command.
 pub fn run() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Simulate(a) => simulate::run(a),
-        Command::Modes(a) => modes::run(a),
-        Command::Section(a) => section::run(a),
-        Command::Paper(a) => paper::run(a),
-        Command::Tolerance(a) => tolerance::run(a),
+    // `flexcrank --ros-args ...`, as `ros2 run` and launch files start
+    // executables, is the node too.
+    let argv: Vec<String> = std::env::args().collect();
+    let command = if argv.get(1).is_some_and(|a| a == "--ros-args") {
+        Some(Command::Node(node::Args::from_ros_args(argv[1..].to_vec())))
+    } else {
+        Cli::parse().command
+    };
+    let result = match command {
+        None => node::run(node::Args::default()),
+        Some(Command::Node(a)) => node::run(a),
+        Some(Command::Simulate(a)) => simulate::run(a),
+        Some(Command::Modes(a)) => modes::run(a),
+        Some(Command::Section(a)) => section::run(a),
+        Some(Command::Paper(a)) => paper::run(a),
+        Some(Command::Tolerance(a)) => tolerance::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,46 @@
+# flexcrank's embedded default, what `flexcrank` runs with no arguments:
+# the paper's mechanism (Table 1, rod at maximal stiffness), driven by the
+# paper's torque law PLUS the torque commands received on `torque_command`,
+# so that a newcomer sees the paper's motion and a `ros2 topic pub` has a
+# visible effect. For controller testing use config/hil.yaml.
+flexcrank:
+  ros__parameters:
+    crank:                      # nominal section (Table 1, "Crank")
+      length: 0.1               # m
+      area: 1.107e-3            # m^2
+      second_moment: 1.775e-7   # m^4
+      youngs_modulus: 0.71e11   # Pa (aluminium)
+      density: 2710.0           # kg/m^3
+    rod:                        # Table 1, "Connecting Rod", maximal value
+      length: 0.4               # m
+      area: 1.225e-4            # m^2
+      second_moment: 2.726e-9   # m^4
+      youngs_modulus: 0.71e11   # Pa
+      density: 2710.0           # kg/m^3
+    slider:
+      mass: 0.2                 # kg, "at point 4 there is attached mass m = 0.2 kg"
+      offset: 0.0               # m, the paper's slider runs through the crank pivot
+    damping:
+      alpha: 0.0                # 1/s, eq. 7 uses stiffness-proportional damping only
+      beta: 9.03e-7             # s, paper section 3
+    torque:
+      source: law_plus_command  # eq. 13 plus the commands
+      mt0: 0.1                  # N m, paper section 3
+      mt1: 0.1                  # N m, paper section 3
+    mesh:
+      n_crank: 1                # "crank is represented by one beam finite element"
+      n_rod: 2                  # "... the connecting rod by two finite elements"
+    dt: 1.0e-5                  # s; 420 steps per period of the first mode (238 Hz); the implicit
+                                #   integrator stays stable for the 34 kHz axial mode (omega*dt = 2.1)
+    initial:
+      angle: 0.0                # rad, "zero initial conditions for crank angle
+      speed: 0.0                # rad/s   and crank rotational speed"
+    node:
+      publish_rate: 1000.0      # Hz, ticks of simulated time (100 solver steps each)
+      real_time_factor: 1.0     # 1 real time, 2 twice as fast, 0 as fast as possible
+      lockstep: false           # true: one tick per command received
+      max_torque: 10.0          # N m, commands beyond are saturated
+      command_timeout: 0.5      # s of simulated time without commands -> command torque 0
+      max_speed: 1000.0         # rad/s, overspeed trips the simulation
+      qos_depth: 10             # reliable keep-last depth of the publishers
+      publish_clock: true       # rosgraph_msgs/Clock on /clock

@@ -1,0 +1,131 @@
+//! `flexcrank node`: the ROS 2 node.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use flexcrank::config::DEFAULT_YAML;
+use flexcrank::ros::args::{parse_ros_args, Names};
+use flexcrank::ros::node::{self, NodeSettings};
+use flexcrank::ros::params::{declared_parameters, merged_config};
+
+use super::BadInput;
+
+/// Runs the simulated mechanism as a ROS 2 node (ros2-client over DDS; no
+/// ROS installation needed). Subscribes `torque_command`
+/// (std_msgs/Float64, N·m); publishes `joint_states`
+/// (sensor_msgs/JointState), `mechanism_state`
+/// (flexcrank_msgs/MechanismState), `/clock` and `/diagnostics`; serves
+/// `~/reset` (std_srvs/Trigger) and `~/pause` (std_srvs/SetBool). Without
+/// --config it runs the embedded default: the paper's max-stiffness
+/// mechanism driven by the paper's torque law plus commands. Honours
+/// ROS_DOMAIN_ID, ROS_LOCALHOST_ONLY=1 and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
+/// Stops on SIGINT or SIGTERM.
+#[derive(clap::Args, Debug, Default)]
+pub struct Args {
+    /// Base config (ROS 2 parameter file); --params-file and -p in --ros-args apply on top.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-r __node:=name]
+    /// [-p name:=value] [--params-file FILE] [--log-level LEVEL].
+    #[arg(
+        trailing_var_arg = true,
+        allow_hyphen_values = true,
+        value_name = "--ros-args ..."
+    )]
+    ros_args: Vec<String>,
+}
+
+impl Args {
+    /// The node on the embedded default, with these ROS arguments.
+    pub fn from_ros_args(ros_args: Vec<String>) -> Self {
+        Args {
+            config: None,
+            ros_args,
+        }
+    }
+}
+
+fn domain_id() -> Result<u16, BadInput> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(v) if v.trim().is_empty() => Ok(0),
+        Ok(v) => v
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or_else(|| BadInput(format!("ROS_DOMAIN_ID={v} is not a domain id (0 to 232)"))),
+    }
+}
+
+fn localhost_only() -> bool {
+    std::env::var("ROS_LOCALHOST_ONLY").is_ok_and(|v| v.trim() == "1")
+        || std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE")
+            .is_ok_and(|v| v.trim().eq_ignore_ascii_case("LOCALHOST"))
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if let Some(first) = a.ros_args.first() {
+        if first != "--ros-args" {
+            return Err(BadInput(format!(
+                "unexpected argument `{first}` (ROS arguments start with --ros-args)"
+            ))
+            .into());
+        }
+    }
+    let ros = parse_ros_args(&a.ros_args).map_err(|e| BadInput(e.to_string()))?;
+    init_logging(ros.log_level.as_deref());
+    let names = Names::new("flexcrank", &ros);
+    let base = match &a.config {
+        Some(p) => std::fs::read_to_string(p)
+            .map_err(|e| BadInput(format!("cannot read config {}: {e}", p.display())))?,
+        None => DEFAULT_YAML.to_string(),
+    };
+    let mut files = Vec::new();
+    for f in &ros.params_files {
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| BadInput(format!("cannot read --params-file {f}: {e}")))?;
+        files.push((f.clone(), text));
+    }
+    let config = merged_config(&base, &files, &ros.params, &names.fqn()).map_err(|e| {
+        let from = a
+            .config
+            .as_ref()
+            .map_or("the embedded default".to_string(), |p| {
+                p.display().to_string()
+            });
+        anyhow::Error::new(e).context(format!("config ({from}, params files, -p)"))
+    })?;
+    let settings = NodeSettings {
+        parameters: declared_parameters(&config),
+        config,
+        names,
+        domain_id: domain_id()?,
+        localhost_only: localhost_only(),
+    };
+    node::run(settings).context("the ROS 2 node failed")
+}
+
+/// `log` to stderr: RUST_LOG if set, else `--log-level` (default info) for
+/// flexcrank and warn for the DDS libraries.
+fn init_logging(level: Option<&str>) {
+    let default = match level.map(str::to_ascii_lowercase).as_deref() {
+        Some("debug") => "debug",
+        Some("warn") => "warn",
+        Some("error") | Some("fatal") => "error",
+        _ => "info",
+    };
+    // Quieted, each for a known reason: ros2-client warns that ROS_DISTRO is
+    // unset (expected: nothing of ROS is installed); its spinner always
+    // declares /clock as builtin_interfaces/Time (0.12.1), so RustDDS's
+    // discovery logs an "inconsistent topic" error against the correct
+    // rosgraph_msgs/Clock we publish; RustDDS warns of every datagram above
+    // its fragment threshold (mechanism_state is ~1 kB, parameter replies more).
+    let filter = format!(
+        "warn,ros2_client::distributions=error,rustdds::discovery::discovery_db=off,\
+         rustdds::network::udp_sender=error,flexcrank={default}"
+    );
+    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(filter))
+        .format_timestamp_micros()
+        .try_init();
+}

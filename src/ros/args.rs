@@ -1,0 +1,236 @@
+//! ROS 2 command-line arguments (`--ros-args ...`), names and remapping,
+//! done the way rcl does them, since ros2-client reads neither.
+//!
+//! Supported: `-r`/`--remap` `from:=to` (topic and service names,
+//! `__ns:=`, `__node:=`), `-p`/`--param` `name:=value` (value in YAML
+//! syntax), `--params-file FILE`, `--log-level LEVEL`; `--ros-args` may
+//! repeat and `--` ends a ROS section.
+
+/// A problem with the ROS arguments.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("--ros-args: {0}")]
+pub struct ArgsError(pub String);
+
+/// The parsed ROS arguments.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RosArgs {
+    /// `-r __ns:=...`.
+    pub namespace: Option<String>,
+    /// `-r __node:=...`.
+    pub node_name: Option<String>,
+    /// Name remappings, in order.
+    pub remaps: Vec<(String, String)>,
+    /// `-p name:=value`, in order (later ones win).
+    pub params: Vec<(String, serde_yaml_ng::Value)>,
+    /// `--params-file`, in order.
+    pub params_files: Vec<String>,
+    /// `--log-level`.
+    pub log_level: Option<String>,
+}
+
+/// Parses the arguments that follow `--ros-args` (the first `--ros-args`
+/// itself may be included or not).
+///
+/// # Errors
+/// [`ArgsError`] naming the argument at fault.
+pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, ArgsError> {
+    let mut out = RosArgs::default();
+    let mut it = args.iter();
+    let mut in_ros = true;
+    while let Some(a) = it.next() {
+        if a == "--ros-args" {
+            in_ros = true;
+            continue;
+        }
+        if a == "--" {
+            in_ros = false;
+            continue;
+        }
+        if !in_ros {
+            return Err(ArgsError(format!(
+                "unexpected argument `{a}` outside --ros-args"
+            )));
+        }
+        let mut value = |flag: &str| {
+            it.next()
+                .cloned()
+                .ok_or_else(|| ArgsError(format!("`{flag}` needs a value")))
+        };
+        match a.as_str() {
+            "-r" | "--remap" => {
+                let v = value(a)?;
+                let (from, to) = split_assign(&v)?;
+                match from {
+                    "__ns" => out.namespace = Some(check_namespace(to)?),
+                    "__node" | "__name" => out.node_name = Some(check_base_name(to, "node name")?),
+                    _ => out.remaps.push((from.to_string(), to.to_string())),
+                }
+            }
+            "-p" | "--param" => {
+                let v = value(a)?;
+                let (name, text) = split_assign(&v)?;
+                let yaml: serde_yaml_ng::Value = serde_yaml_ng::from_str(text).map_err(|e| {
+                    ArgsError(format!("-p {name}: value `{text}` is not YAML: {e}"))
+                })?;
+                out.params.push((name.to_string(), yaml));
+            }
+            "--params-file" => out.params_files.push(value(a)?),
+            "--log-level" => out.log_level = Some(value(a)?),
+            "-e" | "--enclave" => {
+                value(a)?; // security enclaves do not apply without DDS security
+            }
+            other => return Err(ArgsError(format!("unknown ROS argument `{other}`"))),
+        }
+    }
+    Ok(out)
+}
+
+fn split_assign(s: &str) -> Result<(&str, &str), ArgsError> {
+    s.split_once(":=")
+        .filter(|(a, _)| !a.is_empty())
+        .ok_or_else(|| ArgsError(format!("`{s}` is not of the form name:=value")))
+}
+
+fn check_base_name(s: &str, what: &str) -> Result<String, ArgsError> {
+    let ok = !s.is_empty()
+        && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && !s.starts_with(|c: char| c.is_ascii_digit())
+        && !s.contains("__");
+    if ok {
+        Ok(s.to_string())
+    } else {
+        Err(ArgsError(format!("`{s}` is not a valid {what}")))
+    }
+}
+
+fn check_namespace(s: &str) -> Result<String, ArgsError> {
+    let s = if s.starts_with('/') {
+        s.to_string()
+    } else {
+        format!("/{s}")
+    };
+    if s == "/" {
+        return Ok(s);
+    }
+    let s = s.trim_end_matches('/').to_string();
+    for tok in s[1..].split('/') {
+        check_base_name(tok, "namespace")?;
+    }
+    Ok(s)
+}
+
+/// The node's names after `__ns` / `__node`, resolving and remapping
+/// topic and service names as rcl does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Names {
+    /// Namespace, `/` or `/a/b`.
+    pub namespace: String,
+    /// Node base name.
+    pub node: String,
+    remaps: Vec<(String, String)>,
+}
+
+impl Names {
+    /// The names for node `node` (default) with the arguments' overrides.
+    pub fn new(default_node: &str, args: &RosArgs) -> Self {
+        Names {
+            namespace: args.namespace.clone().unwrap_or_else(|| "/".into()),
+            node: args
+                .node_name
+                .clone()
+                .unwrap_or_else(|| default_node.into()),
+            remaps: args.remaps.clone(),
+        }
+    }
+
+    /// Fully qualified node name, `/ns/node`.
+    pub fn fqn(&self) -> String {
+        join(&self.namespace, &self.node)
+    }
+
+    /// Expands `name` (absolute `/x`, private `~/x`, or relative `x`) to a
+    /// fully qualified name, before remapping.
+    pub fn expand(&self, name: &str) -> String {
+        if let Some(rest) = name.strip_prefix("~/") {
+            join(&self.fqn(), rest)
+        } else if name == "~" {
+            self.fqn()
+        } else if name.starts_with('/') {
+            name.to_string()
+        } else {
+            join(&self.namespace, name)
+        }
+    }
+
+    /// The fully qualified name `name` resolves to, remapping applied: a
+    /// rule matches when its `from` expands to the same name; its `to` is
+    /// expanded the same way. The first matching rule wins, as in rcl.
+    pub fn resolve(&self, name: &str) -> String {
+        let full = self.expand(name);
+        for (from, to) in &self.remaps {
+            if self.expand(from) == full {
+                return self.expand(to);
+            }
+        }
+        full
+    }
+}
+
+fn join(ns: &str, name: &str) -> String {
+    if ns == "/" {
+        format!("/{name}")
+    } else {
+        format!("{ns}/{name}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(s: &str) -> Vec<String> {
+        s.split_whitespace().map(String::from).collect()
+    }
+
+    #[test]
+    fn remaps_params_and_files() {
+        let a = parse_ros_args(&args(
+            "--ros-args -r __ns:=/lab -r __node:=crank1 -r torque_command:=/ctl/tau -p node.publish_rate:=500.0 -p mesh.n_rod:=4 --params-file x.yaml",
+        ))
+        .unwrap();
+        assert_eq!(a.namespace.as_deref(), Some("/lab"));
+        assert_eq!(a.node_name.as_deref(), Some("crank1"));
+        assert_eq!(a.params.len(), 2);
+        assert_eq!(a.params[1].1, serde_yaml_ng::Value::from(4));
+        assert_eq!(a.params_files, ["x.yaml"]);
+        let n = Names::new("flexcrank", &a);
+        assert_eq!(n.fqn(), "/lab/crank1");
+        assert_eq!(n.resolve("torque_command"), "/ctl/tau");
+        assert_eq!(n.resolve("joint_states"), "/lab/joint_states");
+        assert_eq!(n.resolve("/clock"), "/clock");
+        assert_eq!(n.resolve("~/reset"), "/lab/crank1/reset");
+    }
+
+    #[test]
+    fn remap_by_absolute_name_and_of_services() {
+        let a = parse_ros_args(&args("-r /joint_states:=states -r ~/reset:=/sim/reset")).unwrap();
+        let n = Names::new("flexcrank", &a);
+        assert_eq!(n.resolve("joint_states"), "/states");
+        assert_eq!(n.resolve("~/reset"), "/sim/reset");
+    }
+
+    #[test]
+    fn bad_arguments_are_named() {
+        for bad in [
+            "-r nothing",
+            "-p x",
+            "--bogus",
+            "-r __node:=9x",
+            "-r __ns:=/a//b",
+            "-p",
+        ] {
+            let e = parse_ros_args(&args(bad)).unwrap_err();
+            assert!(e.to_string().starts_with("--ros-args"), "{bad}: {e}");
+        }
+    }
+}

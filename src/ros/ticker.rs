@@ -1,0 +1,470 @@
+//! The tick loop: a dedicated thread that owns the [`Simulator`], paces
+//! control ticks against absolute deadlines and hands snapshots to the DDS
+//! side through channels. Nothing here waits on DDS.
+//!
+//! One tick advances `steps_per_tick` solver steps (one control period of
+//! simulated time). In real-time mode tick k is due at t₀ + k·T/rtf (wall
+//! clock, CLOCK_MONOTONIC, absolute sleeps: no drift); rtf = 0 runs ticks
+//! back to back; lockstep runs one tick per command received.
+
+use std::sync::atomic::AtomicU64;
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use crate::config::Config;
+use crate::sim::{Simulator, State};
+
+/// The latest torque command and the counters the DDS side keeps.
+#[derive(Debug, Default)]
+pub struct Commands {
+    latest: Mutex<Option<f64>>,
+    /// Commands received (valid or not).
+    pub received: AtomicU64,
+    /// Commands refused (NaN or infinite).
+    pub rejected: AtomicU64,
+    /// Commands clipped to ±max_torque.
+    pub saturated: AtomicU64,
+    /// Lockstep commands dropped because the queue was full.
+    pub dropped: AtomicU64,
+}
+
+impl Commands {
+    /// Records a command (already checked and saturated).
+    pub fn set(&self, torque: f64) {
+        if let Ok(mut l) = self.latest.lock() {
+            *l = Some(torque);
+        }
+    }
+
+    /// Takes the command received since the last call, if any.
+    pub fn take(&self) -> Option<f64> {
+        self.latest.lock().ok().and_then(|mut l| l.take())
+    }
+}
+
+/// Requests to the tick loop.
+#[derive(Debug)]
+pub enum Control {
+    /// Back to the initial state (also clears a trip).
+    Reset(std::sync::mpsc::Sender<Result<(), String>>),
+    /// Pause (true) or resume (false).
+    Pause(bool, std::sync::mpsc::Sender<Result<(), String>>),
+    /// Stop the loop.
+    Shutdown,
+}
+
+/// Whether the simulation advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Status {
+    /// Advancing.
+    #[default]
+    Running,
+    /// Paused by ~/pause.
+    Paused,
+    /// Stopped by overspeed or a solver error until ~/reset.
+    Tripped,
+}
+
+/// What a tick produced.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// The state after the tick.
+    pub state: State,
+    /// Simulation status.
+    pub status: Status,
+    /// Why, when tripped.
+    pub message: String,
+    /// When the tick finished (for latency measurements).
+    pub produced: Instant,
+}
+
+/// Tick timing and fault statistics over one diagnostics period.
+#[derive(Debug, Clone, Default)]
+pub struct Diag {
+    /// Ticks run in the period.
+    pub ticks: u64,
+    /// Wall time of the period, s.
+    pub wall: f64,
+    /// Simulated time advanced in the period, s.
+    pub sim: f64,
+    /// Lateness of the tick start against its deadline, µs: p50, p99, max.
+    pub lateness_us: (f64, f64, f64),
+    /// Ticks that started more than one period late, since start.
+    pub overruns: u64,
+    /// Solver time per tick, µs: mean and max.
+    pub solve_us: (f64, f64),
+    /// Watchdog: true while the command torque is zeroed for lack of commands.
+    pub watchdog: bool,
+    /// Whether any command has arrived since start or reset.
+    pub commanded: bool,
+    /// Simulation status.
+    pub status: Status,
+    /// Status message.
+    pub message: String,
+    /// Snapshots the DDS side could not take in time (dropped), since start.
+    pub dropped_outputs: u64,
+    /// Simulation time, s.
+    pub sim_time: f64,
+    /// Crank speed, rad/s.
+    pub omega: f64,
+    /// Midspan deflection, m.
+    pub mid_defl: f64,
+}
+
+/// Output of the tick loop.
+#[derive(Debug)]
+pub enum Output {
+    /// A state to publish.
+    Tick(Box<Snapshot>),
+    /// Statistics to publish on /diagnostics.
+    Diag(Box<Diag>),
+}
+
+/// Everything the tick loop needs.
+pub struct TickerIo {
+    /// Latest command (real-time modes).
+    pub commands: Arc<Commands>,
+    /// Lockstep commands, one tick each.
+    pub lockstep: Receiver<f64>,
+    /// Control requests.
+    pub control: Receiver<Control>,
+    /// Where snapshots go.
+    pub output: tokio::sync::mpsc::Sender<Output>,
+}
+
+struct Pacer {
+    start: libc::timespec,
+    period_ns: i128,
+}
+
+fn now_ts() -> libc::timespec {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes a timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts
+}
+
+fn ts_ns(ts: &libc::timespec) -> i128 {
+    i128::from(ts.tv_sec) * 1_000_000_000 + i128::from(ts.tv_nsec)
+}
+
+impl Pacer {
+    fn new(period: f64) -> Self {
+        // A 1 ns timer slack makes the kernel wake us at the deadline
+        // instead of up to 50 µs later (the default slack).
+        // SAFETY: prctl with PR_SET_TIMERSLACK takes an integer argument.
+        unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) };
+        Pacer {
+            start: now_ts(),
+            period_ns: (period * 1e9).round() as i128,
+        }
+    }
+
+    /// Sleeps until deadline k; returns its lateness in ns (≥ 0).
+    fn wait(&self, k: u64) -> i128 {
+        let deadline = ts_ns(&self.start) + i128::from(k) * self.period_ns;
+        let ts = libc::timespec {
+            tv_sec: (deadline / 1_000_000_000) as libc::time_t,
+            tv_nsec: (deadline % 1_000_000_000) as libc::c_long,
+        };
+        loop {
+            // SAFETY: absolute sleep on CLOCK_MONOTONIC with a valid timespec.
+            let r = unsafe {
+                libc::clock_nanosleep(
+                    libc::CLOCK_MONOTONIC,
+                    libc::TIMER_ABSTIME,
+                    &ts,
+                    std::ptr::null_mut(),
+                )
+            };
+            if r != libc::EINTR {
+                break;
+            }
+        }
+        (ts_ns(&now_ts()) - deadline).max(0)
+    }
+}
+
+/// Asks for SCHED_FIFO (priority 50, below the kernel's own threads) for
+/// this thread, as real-time control loops do; without the privilege the
+/// loop runs at normal priority and says so. The thread sleeps between
+/// ticks, so it cannot starve the DDS threads.
+fn raise_priority() {
+    let param = libc::sched_param { sched_priority: 50 };
+    // SAFETY: pthread_self is this thread; param is a valid sched_param.
+    let r = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if r == 0 {
+        log::info!("tick thread runs at SCHED_FIFO priority 50");
+    } else {
+        log::info!("tick thread at normal priority (SCHED_FIFO not permitted: error {r})");
+    }
+}
+
+/// Runs the tick loop until [`Control::Shutdown`] or until the output
+/// channel closes.
+pub fn run(config: Config, io: TickerIo) {
+    let nc = config.node.clone();
+    let mut sim = match Simulator::new(&config) {
+        Ok(s) => s,
+        Err(e) => {
+            log::error!("cannot start the simulator: {e}");
+            return;
+        }
+    };
+    let period = 1.0 / nc.publish_rate;
+    let uses_command = config.torque_source.uses_command();
+    let mut status = Status::Running;
+    let mut message = String::new();
+    let mut command = 0.0;
+    let mut last_command_time: Option<f64> = None;
+    let mut watchdog = false;
+    let realtime = nc.real_time_factor > 0.0 && !nc.lockstep;
+    let pacer = realtime.then(|| Pacer::new(period / nc.real_time_factor));
+    if realtime {
+        raise_priority();
+    }
+    let mut k: u64 = 0;
+    let capacity = (nc.publish_rate * nc.real_time_factor.max(1.0) * 2.0) as usize + 16;
+    let mut period = Period::new(capacity);
+    let mut overruns = 0u64;
+    let mut dropped = 0u64;
+    let blocking = nc.lockstep || nc.real_time_factor == 0.0;
+
+    let send = |out: Output, dropped: &mut u64| -> bool {
+        if blocking {
+            io.output.blocking_send(out).is_ok()
+        } else {
+            match io.output.try_send(out) {
+                Ok(()) => true,
+                Err(tokio::sync::mpsc::error::TrySendError::Full(_)) => {
+                    *dropped += 1;
+                    true
+                }
+                Err(_) => false,
+            }
+        }
+    };
+
+    loop {
+        // Control requests first, at the tick boundary.
+        loop {
+            match io.control.try_recv() {
+                Ok(Control::Shutdown) => return,
+                Ok(Control::Reset(reply)) => {
+                    let r = sim.reset().map_err(|e| e.to_string());
+                    if r.is_ok() {
+                        status = Status::Running;
+                        message.clear();
+                        last_command_time = None;
+                        command = 0.0;
+                        let _ = io.commands.take();
+                        log::info!("reset to the initial state");
+                    }
+                    let _ = reply.send(r);
+                }
+                Ok(Control::Pause(p, reply)) => {
+                    let r = match (p, status) {
+                        (_, Status::Tripped) => {
+                            Err("the simulation is tripped; call ~/reset".to_string())
+                        }
+                        (true, _) => {
+                            status = Status::Paused;
+                            Ok(())
+                        }
+                        (false, _) => {
+                            status = Status::Running;
+                            Ok(())
+                        }
+                    };
+                    let _ = reply.send(r);
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty) => break,
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => return,
+            }
+        }
+
+        // Wait for the tick: a deadline, a lockstep command, or nothing.
+        let mut late_ns = 0i128;
+        if nc.lockstep {
+            match io.lockstep.recv_timeout(Duration::from_millis(20)) {
+                Ok(c) => {
+                    command = c;
+                    last_command_time = Some(sim.state().time);
+                }
+                Err(RecvTimeoutError::Timeout) => {
+                    let h = Health {
+                        overruns,
+                        watchdog,
+                        commanded: last_command_time.is_some(),
+                        status,
+                        message: &message,
+                        dropped,
+                    };
+                    if let Some(d) = period.report(sim.state(), h) {
+                        if !send(Output::Diag(Box::new(d)), &mut dropped) {
+                            return;
+                        }
+                    }
+                    continue;
+                }
+                Err(RecvTimeoutError::Disconnected) => return,
+            }
+        } else {
+            k += 1;
+            if let Some(p) = &pacer {
+                late_ns = p.wait(k);
+                if late_ns > p.period_ns {
+                    overruns += 1;
+                }
+            }
+            if let Some(c) = io.commands.take() {
+                command = c;
+                last_command_time = Some(sim.state().time);
+            }
+        }
+        period.lateness_us.push(late_ns as f64 * 1e-3);
+
+        if status == Status::Running {
+            // Watchdog on simulated time.
+            let now = sim.state().time;
+            watchdog =
+                uses_command && last_command_time.is_none_or(|t| now - t > nc.command_timeout);
+            let applied = if watchdog { 0.0 } else { command };
+            let t0 = Instant::now();
+            let mut fault = None;
+            for _ in 0..nc.steps_per_tick {
+                if let Err(e) = sim.step(applied) {
+                    fault = Some(format!("solver error: {e}"));
+                    break;
+                }
+            }
+            let dt_solve = t0.elapsed().as_secs_f64() * 1e6;
+            period.solve_sum += dt_solve;
+            period.solve_max = period.solve_max.max(dt_solve);
+            let omega = sim.state().omega;
+            if fault.is_none() && omega.abs() > nc.max_speed {
+                fault = Some(format!(
+                    "overspeed: |crank speed| {:.1} rad/s > max_speed {} rad/s",
+                    omega.abs(),
+                    nc.max_speed
+                ));
+            }
+            if let Some(f) = fault {
+                log::error!(
+                    "simulation tripped at t = {:.6} s: {f}; call ~/reset",
+                    sim.state().time
+                );
+                status = Status::Tripped;
+                message = f;
+            }
+            period.ticks += 1;
+            let snap = Snapshot {
+                state: sim.state().clone(),
+                status,
+                message: message.clone(),
+                produced: Instant::now(),
+            };
+            if !send(Output::Tick(Box::new(snap)), &mut dropped) {
+                return;
+            }
+        }
+        let h = Health {
+            overruns,
+            watchdog,
+            commanded: last_command_time.is_some(),
+            status,
+            message: &message,
+            dropped,
+        };
+        if let Some(d) = period.report(sim.state(), h) {
+            if !send(Output::Diag(Box::new(d)), &mut dropped) {
+                return;
+            }
+        }
+    }
+}
+
+/// Timing statistics of the current diagnostics period.
+struct Period {
+    start: Instant,
+    ticks: u64,
+    sim_start: f64,
+    lateness_us: Vec<f64>,
+    solve_sum: f64,
+    solve_max: f64,
+}
+
+/// What the loop knows beyond timing, for a report.
+struct Health<'a> {
+    overruns: u64,
+    watchdog: bool,
+    commanded: bool,
+    status: Status,
+    message: &'a str,
+    dropped: u64,
+}
+
+impl Period {
+    fn new(capacity: usize) -> Self {
+        Period {
+            start: Instant::now(),
+            ticks: 0,
+            sim_start: 0.0,
+            lateness_us: Vec::with_capacity(capacity),
+            solve_sum: 0.0,
+            solve_max: 0.0,
+        }
+    }
+
+    /// After a second of wall time: the period's report, and a new period.
+    fn report(&mut self, state: &State, h: Health) -> Option<Diag> {
+        let wall = self.start.elapsed().as_secs_f64();
+        if wall < 1.0 {
+            return None;
+        }
+        let l = &mut self.lateness_us;
+        l.sort_by(f64::total_cmp);
+        let pct = |p: f64| {
+            if l.is_empty() {
+                0.0
+            } else {
+                crate::study::percentile(l, p)
+            }
+        };
+        let ticks = self.ticks;
+        let d = Diag {
+            ticks,
+            wall,
+            sim: state.time - self.sim_start,
+            lateness_us: (pct(50.0), pct(99.0), l.last().copied().unwrap_or(0.0)),
+            overruns: h.overruns,
+            solve_us: (
+                if ticks > 0 {
+                    self.solve_sum / ticks as f64
+                } else {
+                    0.0
+                },
+                self.solve_max,
+            ),
+            watchdog: h.watchdog,
+            commanded: h.commanded,
+            status: h.status,
+            message: h.message.to_string(),
+            dropped_outputs: h.dropped,
+            sim_time: state.time,
+            omega: state.omega,
+            mid_defl: state.mid_defl,
+        };
+        l.clear();
+        self.solve_sum = 0.0;
+        self.solve_max = 0.0;
+        self.ticks = 0;
+        self.sim_start = state.time;
+        self.start = Instant::now();
+        Some(d)
+    }
+}

@@ -1,0 +1,160 @@
+//! Shared by the tests that start DDS participants: they must run inside
+//! the private loopback-only network namespace that `tests/run` makes.
+
+#![allow(dead_code)]
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// Panics unless this process runs in the test namespace: DDS traffic must
+/// never reach the machine's external interface.
+pub fn require_isolation() {
+    assert!(
+        std::env::var("FLEXCRANK_TEST_ISOLATED").as_deref() == Ok("1"),
+        "this test starts DDS participants: run it through tests/run, which isolates the network"
+    );
+}
+
+/// The venv python that has rclpy and flexcrank_msgs (tests/setup-ros).
+pub fn python() -> PathBuf {
+    let p = std::env::var("FLEXCRANK_PYTHON")
+        .expect("FLEXCRANK_PYTHON is set by tests/run (tests/setup-ros builds the venv)");
+    PathBuf::from(p)
+}
+
+pub fn repo() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A running node process.
+pub struct NodeProc {
+    pub child: Child,
+    pub stderr_path: PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+/// Starts `flexcrank` with `args` on ROS domain `domain`.
+pub fn start_node(domain: u16, args: &[&str]) -> NodeProc {
+    require_isolation();
+    let dir = tempfile::tempdir().unwrap();
+    let stderr_path = dir.path().join("node.stderr");
+    let err = std::fs::File::create(&stderr_path).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_flexcrank"))
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env_remove("RUST_LOG")
+        .stdout(Stdio::null())
+        .stderr(err)
+        .spawn()
+        .expect("start flexcrank");
+    NodeProc {
+        child,
+        stderr_path,
+        _dir: dir,
+    }
+}
+
+impl NodeProc {
+    pub fn stderr(&self) -> String {
+        std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.child.id() as i32
+    }
+
+    /// Sends `sig`, waits up to `limit`; returns (exit code, time taken).
+    pub fn stop(&mut self, sig: i32, limit: Duration) -> (Option<i32>, Duration) {
+        let t0 = Instant::now();
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(self.pid(), sig) };
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return (st.code(), t0.elapsed());
+            }
+            if t0.elapsed() > limit {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                return (None, t0.elapsed());
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Resident memory of the node, kB.
+    pub fn rss_kb(&self) -> u64 {
+        let s = std::fs::read_to_string(format!("/proc/{}/status", self.pid())).unwrap_or_default();
+        s.lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .unwrap_or(0)
+    }
+}
+
+impl Drop for NodeProc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Runs a peer script from tests/peers with the venv python on `domain`,
+/// and returns the JSON it printed last.
+pub fn run_peer(domain: u16, script: &str, args: &[&str], limit: Duration) -> serde_json::Value {
+    require_isolation();
+    let mut child = Command::new(python())
+        .arg(repo().join("tests/peers").join(script))
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start the python peer");
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break Some(st);
+        }
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut out = String::new();
+    let mut err = String::new();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    let output_ok = status.map(|s| s.success()).unwrap_or(false);
+    assert!(
+        output_ok,
+        "peer {script} failed ({status:?}):\nstdout:\n{out}\nstderr:\n{err}"
+    );
+    let line = out
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("peer {script} printed no JSON:\n{out}\n{err}"));
+    serde_json::from_str(line).unwrap()
+}
+
+/// Runs the flexcrank binary to completion.
+pub fn flexcrank(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flexcrank"))
+        .args(args)
+        .output()
+        .unwrap()
+}
