@@ -73,6 +73,14 @@ fn rclpy_sees_topics_services_and_parameters() {
     let c = out["clock_first_last"].as_array().unwrap();
     assert!(f(&c[1]) > f(&c[0]));
 
+    // A use_sim_time node's clock is the simulation time (within the
+    // 0.1 s the peer spun its other node in between: 100 ticks).
+    let st = out["sim_time_clock"].as_array().unwrap();
+    assert!(
+        f(&st[0]) > 0.0 && (f(&st[0]) - f(&st[1])).abs() < 0.25,
+        "{st:?}"
+    );
+
     // /diagnostics at 1 Hz with the documented keys.
     let d = &out["diag"];
     assert_eq!(d["level"], 0, "{d}");
@@ -125,4 +133,42 @@ fn rclpy_sees_topics_services_and_parameters() {
     assert_eq!(out["reset"][0], true);
     assert!(out["step_before_reset"].as_u64().unwrap() > 100_000);
     assert!(out["step_after_reset"].as_u64().unwrap() < 50_000, "{out}");
+}
+
+/// The HIL use: a PI speed controller in rclpy closes the loop through DDS
+/// in real time (config/hil.yaml: torque from commands only). The crank
+/// must settle within 2 % of 5 rad/s (checked over the last 2 s of a 7 s
+/// run), and the midspan deflection must stay finite and of the size beam
+/// theory gives at that speed: the rod's transverse inertial load is about
+/// ρA·rφ̇² at A falling to ~0 at B, whose quasi-static midspan deflection is
+/// 5 q₀ l⁴ / (768 EI) = 0.72 µm at 5 rad/s; the start-up ringing of the
+/// first mode (ζ = 6.7e-4) adds to it, so the bound is a factor 0.2 to 10.
+#[test]
+fn pi_controller_holds_the_speed_through_dds() {
+    let cfg = repo().join("config/hil.yaml");
+    let mut node = start_node(32, &["node", "--config", cfg.to_str().unwrap()]);
+    let out = run_peer(32, "pi_speed.py", &["5.0", "7.0"], Duration::from_secs(40));
+    let (code, _) = node.stop(libc::SIGINT, Duration::from_secs(3));
+    assert_eq!(code, Some(0), "{}", node.stderr());
+    eprintln!("PI loop: {out}");
+    let (lo, hi) = (f(&out["last_speeds_min"]), f(&out["last_speeds_max"]));
+    assert!(
+        out["last_count"].as_u64().unwrap() > 500,
+        "the loop ran: {out}"
+    );
+    assert!(
+        lo > 5.0 * 0.98 && hi < 5.0 * 1.02,
+        "speed band {lo} .. {hi} rad/s"
+    );
+    assert!(out["defl_finite"].as_bool().unwrap());
+    let c =
+        flexcrank::Config::from_yaml(&std::fs::read_to_string(&cfg).unwrap(), "flexcrank").unwrap();
+    let q0 = c.rod.density * c.rod.area * c.crank.length * 25.0;
+    let estimate =
+        5.0 * q0 * c.rod.length.powi(4) / (768.0 * c.rod.youngs_modulus * c.rod.second_moment);
+    let peak = f(&out["defl_max_abs"]);
+    assert!(
+        peak > 0.2 * estimate && peak < 10.0 * estimate,
+        "peak {peak} m vs estimate {estimate} m"
+    );
 }

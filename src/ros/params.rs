@@ -20,7 +20,12 @@ pub fn merged_config(
     overrides: &[(String, Value)],
     fqn: &str,
 ) -> Result<Config, ConfigError> {
-    let mut params = ros_parameters_for(base, fqn)?;
+    // The base file is the node's own config: its `flexcrank:` section
+    // applies whatever the node is renamed to.
+    let mut params = match ros_parameters_for(base, fqn) {
+        Err(ConfigError::NoSection { .. }) => ros_parameters_for(base, "/flexcrank")?,
+        other => other?,
+    };
     for (path, text) in files {
         match ros_parameters_for(text, fqn) {
             Ok(p) => merge(&mut params, &p),
@@ -225,6 +230,8 @@ mod tests {
         let bad = vec![("crank.lenght".to_string(), Value::from(0.1))];
         let e = merged_config(DEFAULT_YAML, &[], &bad, "/flexcrank").unwrap_err();
         assert!(e.to_string().contains("lenght"), "{e}");
+        // A renamed node still takes the base file's flexcrank section.
+        assert!(merged_config(DEFAULT_YAML, &[], &[], "/lab/other").is_ok());
     }
 
     #[test]

@@ -37,6 +37,11 @@ pub struct NodeProc {
 
 /// Starts `flexcrank` with `args` on ROS domain `domain`.
 pub fn start_node(domain: u16, args: &[&str]) -> NodeProc {
+    start_node_env(domain, args, &[])
+}
+
+/// As [`start_node`], with extra environment variables.
+pub fn start_node_env(domain: u16, args: &[&str], env: &[(&str, &str)]) -> NodeProc {
     require_isolation();
     let dir = tempfile::tempdir().unwrap();
     let stderr_path = dir.path().join("node.stderr");
@@ -45,6 +50,7 @@ pub fn start_node(domain: u16, args: &[&str]) -> NodeProc {
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env_remove("RUST_LOG")
+        .envs(env.iter().copied())
         .stdout(Stdio::null())
         .stderr(err)
         .spawn()
@@ -157,4 +163,110 @@ pub fn flexcrank(args: &[&str]) -> Output {
         .args(args)
         .output()
         .unwrap()
+}
+
+/// A ros2-client node inside the test process.
+pub struct RustPeer {
+    pub node: ros2_client::Node,
+    pub context: ros2_client::Context,
+    spin: Option<tokio::task::JoinHandle<()>>,
+}
+
+impl RustPeer {
+    pub fn new(domain: u16, name: &str) -> Self {
+        require_isolation();
+        let context = flexcrank::ros::node::make_context(domain, false).unwrap();
+        let mut node = context
+            .new_node(
+                ros2_client::NodeName::new("/", name).unwrap(),
+                ros2_client::NodeOptions::new().enable_rosout(false),
+            )
+            .unwrap();
+        let spinner = node.spinner().unwrap();
+        let spin = Some(tokio::spawn(async move {
+            let _ = spinner.spin().await;
+        }));
+        RustPeer {
+            node,
+            context,
+            spin,
+        }
+    }
+
+    pub fn publisher<M: serde::Serialize>(
+        &mut self,
+        topic: &str,
+        pkg: &str,
+        ty: &str,
+        qos: ros2_client::QosProfile,
+    ) -> ros2_client::Publisher<M> {
+        let t = self
+            .node
+            .create_topic(
+                &ros2_client::Name::parse(topic).unwrap(),
+                ros2_client::MessageTypeName::new(pkg, ty),
+                &qos,
+            )
+            .unwrap();
+        self.node.create_publisher(&t, None).unwrap()
+    }
+
+    pub fn subscription<M: 'static>(
+        &mut self,
+        topic: &str,
+        pkg: &str,
+        ty: &str,
+        qos: ros2_client::QosProfile,
+    ) -> ros2_client::Subscription<M> {
+        let t = self
+            .node
+            .create_topic(
+                &ros2_client::Name::parse(topic).unwrap(),
+                ros2_client::MessageTypeName::new(pkg, ty),
+                &qos,
+            )
+            .unwrap();
+        self.node.create_subscription(&t, None).unwrap()
+    }
+
+    /// Drop order that keeps RustDDS quiet: node, spinner, context.
+    pub async fn close(mut self) {
+        drop(self.node);
+        if let Some(s) = self.spin.take() {
+            let _ = tokio::time::timeout(Duration::from_secs(1), s).await;
+        }
+        drop(self.context);
+    }
+}
+
+/// Waits for the next message on `sub` that satisfies `pred`.
+pub async fn next_where<M: 'static + serde::de::DeserializeOwned>(
+    sub: &ros2_client::Subscription<M>,
+    limit: Duration,
+    mut pred: impl FnMut(&M) -> bool,
+) -> Option<M> {
+    use futures::StreamExt;
+    let fut = async {
+        let s = sub.async_stream();
+        futures::pin_mut!(s);
+        while let Some(r) = s.next().await {
+            if let Ok((m, _)) = r {
+                if pred(&m) {
+                    return Some(m);
+                }
+            }
+        }
+        None
+    };
+    tokio::time::timeout(limit, fut).await.ok().flatten()
+}
+
+/// The value of `key` in the first status of a diagnostics message.
+pub fn diag_value(d: &flexcrank::ros::msgs::DiagnosticArray, key: &str) -> String {
+    d.status[0]
+        .values
+        .iter()
+        .find(|kv| kv.key == key)
+        .map(|kv| kv.value.clone())
+        .unwrap_or_default()
 }

@@ -83,6 +83,15 @@ d = seen["diag"][-1].status[0]
 out["diag"] = {"level": int.from_bytes(d.level, "little") if isinstance(d.level, bytes) else int(d.level),
                "name": d.name, "message": d.message, "values": {kv.key: kv.value for kv in d.values}}
 
+# A use_sim_time node's clock follows /clock.
+from rclpy.parameter import Parameter
+simnode = Node("sim_time_user", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+spin_until(simnode, lambda: simnode.get_clock().now().nanoseconds > 0, 5.0)
+spin_until(node, lambda: False, 0.1)
+t_sim = simnode.get_clock().now().nanoseconds * 1e-9
+last_clock = seen["clock"][-1].clock
+out["sim_time_clock"] = [t_sim, last_clock.sec + last_clock.nanosec * 1e-9]
+
 # Parameters, as `ros2 param get/list` read them.
 gp = node.create_client(GetParameters, "/flexcrank/get_parameters")
 r = call(node, gp, GetParameters.Request(names=["dt", "mesh.n_rod", "torque.source", "node.publish_rate"]))
@@ -112,11 +121,15 @@ reset = node.create_client(Trigger, "/flexcrank/reset")
 step_before = seen["ms"][-1].step
 r = call(node, reset, Trigger.Request())
 out["reset"] = None if r is None else [r.success, r.message]
+# States published before the reset may still be in flight: wait for the
+# first one that went back.
 seen["ms"].clear()
-spin_until(node, lambda: len(seen["ms"]) > 0, 2.0)
+after = lambda: [m for m in seen["ms"] if m.step < step_before]
+spin_until(node, lambda: len(after()) > 0, 3.0)
+first = after()[0] if after() else None
 out["step_before_reset"] = step_before
-out["step_after_reset"] = seen["ms"][0].step if seen["ms"] else None
-out["time_after_reset"] = (seen["ms"][0].header.stamp.sec + seen["ms"][0].header.stamp.nanosec * 1e-9) if seen["ms"] else None
+out["step_after_reset"] = first.step if first else None
+out["time_after_reset"] = (first.header.stamp.sec + first.header.stamp.nanosec * 1e-9) if first else None
 emit(out)
 node.destroy_node()
 rclpy.shutdown()

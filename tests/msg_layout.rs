@@ -1,0 +1,334 @@
+//! The Rust wire structs against the `.msg` definitions, field for field
+//! and byte for byte: each struct's fields (names, order, kinds) must be
+//! those of its `.msg` file, and its CDR encoding (as ros2-client sends
+//! it) must equal an independent encoding driven by the `.msg` file alone.
+//! msg/ holds flexcrank_msgs; the standard definitions come from the ROS 2
+//! wheels' share/ directories (tests/setup-ros).
+
+mod common;
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use flexcrank::ros::msgs::*;
+use serde_json::Value;
+
+/// A field of a `.msg` file: (type, is_array, name).
+type Field = (String, bool, String);
+
+fn share() -> PathBuf {
+    // FLEXCRANK_PYTHON = VENV/bin/python
+    common::python()
+        .parent()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .join("share")
+}
+
+fn msg_path(full: &str) -> PathBuf {
+    let (pkg, ty) = full.split_once('/').unwrap();
+    if pkg == "flexcrank_msgs" {
+        common::repo().join("msg/msg").join(format!("{ty}.msg"))
+    } else {
+        share().join(pkg).join("msg").join(format!("{ty}.msg"))
+    }
+}
+
+fn srv_part(full: &str, part: usize) -> Vec<Field> {
+    let (pkg, ty) = full.split_once('/').unwrap();
+    let text =
+        std::fs::read_to_string(share().join(pkg).join("srv").join(format!("{ty}.srv"))).unwrap();
+    let piece = text.split("---").nth(part).unwrap();
+    let mut f = parse(piece, pkg);
+    if f.is_empty() {
+        // rosidl gives empty structures one uint8 member.
+        f.push((
+            "uint8".into(),
+            false,
+            "structure_needs_at_least_one_member".into(),
+        ));
+    }
+    f
+}
+
+fn parse(text: &str, pkg: &str) -> Vec<Field> {
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let line = line.split('#').next().unwrap().trim();
+        if line.is_empty() {
+            continue;
+        }
+        let mut parts = line.split_whitespace();
+        let (ty, name) = (parts.next().unwrap(), parts.next().unwrap());
+        if name.contains('=') || parts.next().is_some_and(|p| p.starts_with('=')) {
+            continue; // a constant
+        }
+        let (base, array) = match ty.strip_suffix("[]") {
+            Some(b) => (b, true),
+            None => (ty, false),
+        };
+        assert!(
+            !base.contains('['),
+            "fixed or bounded arrays are not used: {ty}"
+        );
+        let base = match base {
+            "Header" => "std_msgs/Header".to_string(),
+            b if is_primitive(b) || b.contains('/') => b.to_string(),
+            b => format!("{pkg}/{b}"),
+        };
+        out.push((base, array, name.to_string()));
+    }
+    out
+}
+
+fn is_primitive(t: &str) -> bool {
+    matches!(
+        t,
+        "bool"
+            | "byte"
+            | "char"
+            | "int8"
+            | "uint8"
+            | "int16"
+            | "uint16"
+            | "int32"
+            | "uint32"
+            | "int64"
+            | "uint64"
+            | "float32"
+            | "float64"
+            | "string"
+    )
+}
+
+fn fields(full: &str, cache: &mut HashMap<String, Vec<Field>>) -> Vec<Field> {
+    if full == "builtin_interfaces/Time" {
+        return vec![
+            ("int32".into(), false, "sec".into()),
+            ("uint32".into(), false, "nanosec".into()),
+        ];
+    }
+    if let Some(f) = cache.get(full) {
+        return f.clone();
+    }
+    let text = std::fs::read_to_string(msg_path(full)).unwrap_or_else(|e| panic!("{full}: {e}"));
+    let f = parse(&text, full.split('/').next().unwrap());
+    cache.insert(full.to_string(), f.clone());
+    f
+}
+
+/// Independent CDR (little endian, alignment relative to the payload start).
+struct Cdr(Vec<u8>);
+
+impl Cdr {
+    fn align(&mut self, n: usize) {
+        while self.0.len() % n != 0 {
+            self.0.push(0);
+        }
+    }
+    fn prim(&mut self, ty: &str, v: &Value) {
+        let num = |v: &Value| v.as_f64().unwrap_or_else(|| panic!("{ty}: {v}"));
+        match ty {
+            "bool" => self.0.push(u8::from(v.as_bool().unwrap())),
+            "byte" | "uint8" | "char" => self.0.push(v.as_u64().unwrap() as u8),
+            "int8" => self.0.push(v.as_i64().unwrap() as i8 as u8),
+            "uint16" | "int16" => {
+                self.align(2);
+                self.0.extend((v.as_i64().unwrap() as u16).to_le_bytes());
+            }
+            "uint32" | "int32" => {
+                self.align(4);
+                self.0.extend((v.as_i64().unwrap() as u32).to_le_bytes());
+            }
+            "uint64" | "int64" => {
+                self.align(8);
+                self.0.extend(
+                    v.as_u64()
+                        .unwrap_or_else(|| v.as_i64().unwrap() as u64)
+                        .to_le_bytes(),
+                );
+            }
+            "float32" => {
+                self.align(4);
+                self.0.extend((num(v) as f32).to_le_bytes());
+            }
+            "float64" => {
+                self.align(8);
+                self.0.extend(num(v).to_le_bytes());
+            }
+            "string" => {
+                let s = v.as_str().unwrap();
+                self.align(4);
+                self.0.extend(((s.len() + 1) as u32).to_le_bytes());
+                self.0.extend(s.as_bytes());
+                self.0.push(0);
+            }
+            _ => unreachable!("{ty}"),
+        }
+    }
+    fn value(&mut self, ty: &str, v: &Value, cache: &mut HashMap<String, Vec<Field>>) {
+        if is_primitive(ty) {
+            self.prim(ty, v);
+        } else {
+            self.object(&fields(ty, cache), v, cache);
+        }
+    }
+    fn object(&mut self, fs: &[Field], v: &Value, cache: &mut HashMap<String, Vec<Field>>) {
+        let obj = v.as_object().unwrap();
+        let names: Vec<&String> = obj.keys().collect();
+        let want: Vec<&String> = fs.iter().map(|f| &f.2).collect();
+        assert_eq!(names, want, "field names and order");
+        for (ty, array, name) in fs {
+            let fv = &obj[name];
+            if *array {
+                let items = fv
+                    .as_array()
+                    .unwrap_or_else(|| panic!("{name} should be an array"));
+                self.align(4);
+                self.0.extend((items.len() as u32).to_le_bytes());
+                for it in items {
+                    self.value(ty, it, cache);
+                }
+            } else {
+                assert!(!fv.is_array(), "{name} should not be an array");
+                self.value(ty, fv, cache);
+            }
+        }
+    }
+}
+
+fn check<M: serde::Serialize>(msg: &M, fs: Vec<Field>) {
+    let mut cache = HashMap::new();
+    let v = serde_json::to_value(msg).unwrap();
+    let mut ours = Cdr(Vec::new());
+    ours.object(&fs, &v, &mut cache);
+    let theirs =
+        ros2_client::dds::rustdds::cdr_encoding::to_vec::<M, byteorder::LittleEndian>(msg).unwrap();
+    assert_eq!(ours.0, theirs, "CDR bytes differ for {v}");
+}
+
+fn header() -> Header {
+    Header {
+        stamp: Time {
+            sec: 12,
+            nanosec: 345_000_000,
+        },
+        frame_id: "base".into(),
+    }
+}
+
+#[test]
+fn standard_messages_match_their_definitions() {
+    let mut cache = HashMap::new();
+    check(
+        &Float64 { data: -2.5 },
+        fields("std_msgs/Float64", &mut cache),
+    );
+    check(
+        &JointState {
+            header: header(),
+            name: vec![
+                "crank_joint".into(),
+                "rod_joint".into(),
+                "slider_joint".into(),
+            ],
+            position: vec![1.0, -0.5, 0.45],
+            velocity: vec![3.0, 1.0, -0.2],
+            effort: vec![0.1, 0.0, 0.0],
+        },
+        fields("sensor_msgs/JointState", &mut cache),
+    );
+    check(
+        &Clock {
+            clock: Time { sec: 3, nanosec: 7 },
+        },
+        fields("rosgraph_msgs/Clock", &mut cache),
+    );
+    check(
+        &DiagnosticArray {
+            header: header(),
+            status: vec![DiagnosticStatus {
+                level: 1,
+                name: "n".into(),
+                message: "warn".into(),
+                hardware_id: "hw".into(),
+                values: vec![KeyValue {
+                    key: "k".into(),
+                    value: "v".into(),
+                }],
+            }],
+        },
+        fields("diagnostic_msgs/DiagnosticArray", &mut cache),
+    );
+    check(&TriggerRequest::default(), srv_part("std_srvs/Trigger", 0));
+    check(
+        &TriggerResponse {
+            success: true,
+            message: "ok".into(),
+        },
+        srv_part("std_srvs/Trigger", 1),
+    );
+    check(
+        &SetBoolRequest { data: true },
+        srv_part("std_srvs/SetBool", 0),
+    );
+    check(
+        &SetBoolResponse {
+            success: false,
+            message: "no".into(),
+        },
+        srv_part("std_srvs/SetBool", 1),
+    );
+}
+
+#[test]
+fn mechanism_state_matches_msg_dir() {
+    let mut cache = HashMap::new();
+    let m = MechanismState {
+        header: header(),
+        step: 123_456_789_012,
+        crank_angle: 1.5,
+        crank_speed: 2.5,
+        crank_acceleration: -3.5,
+        rod_angle: 0.1,
+        rod_angular_velocity: -0.2,
+        slider_position: 0.45,
+        slider_velocity: -1.25,
+        torque: 0.3,
+        torque_command: 0.2,
+        torque_source: MechanismState::SOURCE_LAW_PLUS_COMMAND,
+        dof_names: vec!["u2".into(), "w2".into()],
+        dof_values: vec![1e-6, -2e-6],
+        dof_rates: vec![3e-3, 4e-3],
+        nodes: vec![NodeDeflection {
+            link: "rod".into(),
+            number: 3,
+            s: 0.2,
+            u: 1e-7,
+            w: 2e-7,
+            theta: 3e-6,
+            axial: 4e-7,
+            transverse: -5e-7,
+        }],
+        mid_defl: -5e-7,
+        solver_status: MechanismState::STATUS_TRIPPED,
+        status_message: "overspeed".into(),
+    };
+    check(&m, fields("flexcrank_msgs/MechanismState", &mut cache));
+    // The constants agree with the .msg file.
+    let text = std::fs::read_to_string(msg_path("flexcrank_msgs/MechanismState")).unwrap();
+    for (name, value) in [
+        ("SOURCE_LAW", MechanismState::SOURCE_LAW),
+        ("SOURCE_COMMAND", MechanismState::SOURCE_COMMAND),
+        (
+            "SOURCE_LAW_PLUS_COMMAND",
+            MechanismState::SOURCE_LAW_PLUS_COMMAND,
+        ),
+        ("STATUS_RUNNING", MechanismState::STATUS_RUNNING),
+        ("STATUS_PAUSED", MechanismState::STATUS_PAUSED),
+        ("STATUS_TRIPPED", MechanismState::STATUS_TRIPPED),
+    ] {
+        assert!(text.contains(&format!("uint8 {name}={value}")), "{name}");
+    }
+}

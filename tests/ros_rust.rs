@@ -1,0 +1,447 @@
+//! The node against a ros2-client peer in the test process: lockstep,
+//! bad commands, saturation, watchdog, trips, a command flood, remapping,
+//! and clean shutdown.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::*;
+use flexcrank::ros::msgs::{
+    DiagnosticArray, DiagnosticStatus, Float64, MechanismState, TriggerRequest, TriggerResponse,
+};
+use flexcrank::ros::node::{best_effort, reliable};
+use ros2_client::{Name, ServiceMapping, ServiceTypeName};
+
+fn hil() -> String {
+    repo().join("config/hil.yaml").display().to_string()
+}
+
+/// Lockstep: each command advances exactly one control period (100 steps)
+/// and is applied as sent; cycles per second are printed for the record.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_advances_one_period_per_command() {
+    let mut node = start_node(
+        41,
+        &[
+            "node",
+            "--config",
+            &hil(),
+            "--ros-args",
+            "-p",
+            "node.lockstep:=true",
+        ],
+    );
+    let mut peer = RustPeer::new(41, "lockstep_peer");
+    let cmd = peer.publisher::<Float64>("/torque_command", "std_msgs", "Float64", reliable(10));
+    let ms = peer.subscription::<MechanismState>(
+        "/mechanism_state",
+        "flexcrank_msgs",
+        "MechanismState",
+        reliable(10),
+    );
+    tokio::time::timeout(
+        Duration::from_secs(10),
+        cmd.wait_for_subscription(&peer.node),
+    )
+    .await
+    .expect("node subscribes");
+    tokio::time::timeout(Duration::from_secs(10), ms.wait_for_publisher(&peer.node))
+        .await
+        .expect("node publishes");
+    // Discovery is symmetric but not simultaneous: repeat the first command until a state comes.
+    let mut first = None;
+    for _ in 0..50 {
+        cmd.publish(Float64 { data: 0.05 }).unwrap();
+        if let Some(m) = next_where(&ms, Duration::from_millis(200), |_| true).await {
+            first = Some(m);
+            break;
+        }
+    }
+    let first = first.expect("a state after a command");
+    // Drain anything queued from the repeats, then go one command at a time.
+    while next_where(&ms, Duration::from_millis(100), |_| true)
+        .await
+        .is_some()
+    {}
+    let mut step = None;
+    let t0 = Instant::now();
+    let mut cycles = 0u32;
+    for i in 0..300 {
+        let tau = 0.01 * f64::from(i % 7);
+        cmd.publish(Float64 { data: tau }).unwrap();
+        let m = next_where(&ms, Duration::from_secs(2), |_| true)
+            .await
+            .expect("one state per command");
+        assert_eq!(
+            m.torque_command, tau,
+            "the command of this cycle is applied"
+        );
+        if let Some(prev) = step {
+            assert_eq!(m.step, prev + 100, "exactly one control period per command");
+        }
+        step = Some(m.step);
+        cycles += 1;
+    }
+    eprintln!(
+        "lockstep with a ros2-client controller: {:.0} cycles/s",
+        f64::from(cycles) / t0.elapsed().as_secs_f64()
+    );
+    assert!(first.step >= 100);
+    // No extra state without a command.
+    assert!(next_where(&ms, Duration::from_millis(300), |_| true)
+        .await
+        .is_none());
+    peer.close().await;
+    let (code, took) = node.stop(libc::SIGTERM, Duration::from_secs(3));
+    assert_eq!(code, Some(0), "{}", node.stderr());
+    assert!(took < Duration::from_secs(1), "stopped in {took:?}");
+}
+
+/// NaN and infinite commands are refused and counted, the last good value
+/// is held; commands beyond max_torque are clipped and counted; without
+/// commands the watchdog zeroes the torque and diagnostics say WARN, and
+/// it recovers; overspeed trips the simulation (ERROR) until ~/reset.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_commands_saturation_watchdog_and_trip() {
+    let mut node = start_node(
+        42,
+        &[
+            "node",
+            "--config",
+            &hil(),
+            "--ros-args",
+            "-p",
+            "node.max_speed:=60.0",
+            "-p",
+            "node.command_timeout:=0.2",
+        ],
+    );
+    let mut peer = RustPeer::new(42, "fault_peer");
+    let cmd = peer.publisher::<Float64>("/torque_command", "std_msgs", "Float64", best_effort(10));
+    let ms = peer.subscription::<MechanismState>(
+        "/mechanism_state",
+        "flexcrank_msgs",
+        "MechanismState",
+        reliable(10),
+    );
+    let diag = peer.subscription::<DiagnosticArray>(
+        "/diagnostics",
+        "diagnostic_msgs",
+        "DiagnosticArray",
+        reliable(10),
+    );
+    tokio::time::timeout(
+        Duration::from_secs(10),
+        cmd.wait_for_subscription(&peer.node),
+    )
+    .await
+    .expect("node subscribes");
+    tokio::time::timeout(Duration::from_secs(10), ms.wait_for_publisher(&peer.node))
+        .await
+        .expect("node publishes");
+
+    // Before any command: watchdog, command torque 0, WARN (HIL config).
+    let d = next_where(&diag, Duration::from_secs(4), |_| true)
+        .await
+        .expect("diagnostics");
+    assert_eq!(d.status[0].level, DiagnosticStatus::WARN, "{d:?}");
+    assert_eq!(diag_value(&d, "watchdog"), "waiting for the first command");
+
+    // A good command, then NaN and ∞: the good value is held.
+    let send_for = |v: f64, secs: f64| {
+        let t = Instant::now();
+        while t.elapsed().as_secs_f64() < secs {
+            cmd.publish(Float64 { data: v }).unwrap();
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    };
+    send_for(0.02, 0.3);
+    send_for(f64::NAN, 0.1);
+    send_for(f64::INFINITY, 0.05);
+    let m = next_where(&ms, Duration::from_secs(2), |_| true)
+        .await
+        .unwrap();
+    assert_eq!(m.torque_command, 0.02, "last good command held");
+    // Saturation: 100 N·m becomes max_torque (2 N·m in config/hil.yaml).
+    send_for(100.0, 0.02);
+    let m = next_where(&ms, Duration::from_secs(2), |m| m.torque_command != 0.02)
+        .await
+        .unwrap();
+    assert_eq!(m.torque_command, 2.0);
+    send_for(0.0, 0.05);
+    let d = next_where(&diag, Duration::from_secs(3), |d| {
+        diag_value(d, "commands_saturated") != "0"
+    })
+    .await
+    .unwrap();
+    assert!(
+        diag_value(&d, "commands_rejected").parse::<u64>().unwrap() >= 10,
+        "{d:?}"
+    );
+    assert!(diag_value(&d, "commands_saturated").parse::<u64>().unwrap() >= 1);
+
+    // Watchdog: silence for > 0.2 s of simulated time → torque 0, WARN.
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    let m = next_where(&ms, Duration::from_secs(2), |_| true)
+        .await
+        .unwrap();
+    assert_eq!(
+        m.torque, 0.0,
+        "command-only torque is zero under the watchdog"
+    );
+    let d = next_where(&diag, Duration::from_secs(3), |d| {
+        d.status[0].level == DiagnosticStatus::WARN
+    })
+    .await
+    .unwrap();
+    assert_eq!(diag_value(&d, "watchdog"), "tripped");
+    // Recovery.
+    let t = Instant::now();
+    let mut recovered = None;
+    while t.elapsed() < Duration::from_secs(4) && recovered.is_none() {
+        send_for(0.01, 0.05);
+        recovered = next_where(&diag, Duration::from_millis(100), |d| {
+            d.status[0].level == DiagnosticStatus::OK
+        })
+        .await;
+    }
+    assert!(
+        recovered.is_some(),
+        "diagnostics back to OK when commands return"
+    );
+
+    // Overspeed: 2 N·m spins the crank past 60 rad/s within ~0.1 s.
+    let t = Instant::now();
+    let mut tripped = None;
+    while t.elapsed() < Duration::from_secs(5) && tripped.is_none() {
+        send_for(2.0, 0.05);
+        tripped = next_where(&ms, Duration::from_millis(50), |m| {
+            m.solver_status == MechanismState::STATUS_TRIPPED
+        })
+        .await;
+    }
+    let tripped = tripped.expect("overspeed trips");
+    assert!(
+        tripped.status_message.contains("overspeed"),
+        "{}",
+        tripped.status_message
+    );
+    let d = next_where(&diag, Duration::from_secs(3), |d| {
+        d.status[0].level == DiagnosticStatus::ERROR
+    })
+    .await
+    .unwrap();
+    assert!(d.status[0].message.contains("overspeed"));
+    // Held: no state advances while tripped.
+    assert!(
+        next_where(&ms, Duration::from_millis(300), |m| m.step > tripped.step)
+            .await
+            .is_none()
+    );
+    // ~/reset brings it back.
+    let client = peer
+        .node
+        .create_client::<TriggerRequest, TriggerResponse>(
+            ServiceMapping::Enhanced,
+            &Name::parse("/flexcrank/reset").unwrap(),
+            &ServiceTypeName::new("std_srvs", "Trigger"),
+            reliable(10),
+            reliable(10),
+        )
+        .unwrap();
+    tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&peer.node))
+        .await
+        .expect("service");
+    let resp = tokio::time::timeout(
+        Duration::from_secs(5),
+        client.async_call_service(TriggerRequest::default()),
+    )
+    .await
+    .expect("reply in time")
+    .expect("reply");
+    assert!(resp.success, "{resp:?}");
+    let m = next_where(&ms, Duration::from_secs(2), |_| true)
+        .await
+        .unwrap();
+    assert_eq!(m.solver_status, MechanismState::STATUS_RUNNING);
+    assert!(m.step < tripped.step);
+    let err = node.stderr();
+    assert!(err.contains("tripped"), "the trip is logged: {err}");
+    let warn_lines = err
+        .lines()
+        .filter(|l| l.contains("rejected torque command"))
+        .count();
+    assert!(
+        warn_lines <= 2,
+        "NaN warnings are rate-limited: {warn_lines}"
+    );
+    peer.close().await;
+    let (code, _) = node.stop(libc::SIGINT, Duration::from_secs(3));
+    assert_eq!(code, Some(0));
+}
+
+/// 100 000 commands per second for 3 s: the tick rate holds and the
+/// node's memory does not grow.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn command_flood_neither_slows_ticks_nor_grows_memory() {
+    let mut node = start_node(43, &[]);
+    let mut peer = RustPeer::new(43, "flood_peer");
+    let cmd = peer.publisher::<Float64>("/torque_command", "std_msgs", "Float64", best_effort(10));
+    let diag = peer.subscription::<DiagnosticArray>(
+        "/diagnostics",
+        "diagnostic_msgs",
+        "DiagnosticArray",
+        reliable(10),
+    );
+    tokio::time::timeout(
+        Duration::from_secs(10),
+        cmd.wait_for_subscription(&peer.node),
+    )
+    .await
+    .expect("node subscribes");
+    next_where(&diag, Duration::from_secs(4), |_| true)
+        .await
+        .expect("diagnostics");
+    let rss0 = node.rss_kb();
+    let flood = std::thread::spawn(move || {
+        let t0 = Instant::now();
+        let mut n = 0u64;
+        while t0.elapsed() < Duration::from_secs(3) {
+            // Paced to 100 kHz: batches of 100 every millisecond.
+            let due = Duration::from_micros(10 * n);
+            if t0.elapsed() < due {
+                std::thread::sleep(due - t0.elapsed());
+            }
+            for _ in 0..100 {
+                let _ = cmd.publish(Float64 { data: 0.01 });
+                n += 1;
+            }
+        }
+        (n, t0.elapsed())
+    });
+    let mut rates = Vec::new();
+    for _ in 0..3 {
+        if let Some(d) = next_where(&diag, Duration::from_secs(3), |_| true).await {
+            rates.push(diag_value(&d, "tick_rate_hz").parse::<f64>().unwrap());
+        }
+    }
+    let (sent, took) = flood.join().unwrap();
+    let rss1 = node.rss_kb();
+    let d = next_where(&diag, Duration::from_secs(3), |_| true)
+        .await
+        .unwrap();
+    let received: u64 = diag_value(&d, "commands_received").parse().unwrap();
+    eprintln!("flood: sent {sent} in {took:?}, node received {received}; tick rates {rates:?}; RSS {rss0} -> {rss1} kB");
+    assert!(
+        sent as f64 / took.as_secs_f64() > 50_000.0,
+        "the flood was a flood"
+    );
+    assert!(received > 10_000, "the node took the flood in");
+    assert!(
+        rates.iter().all(|r| (r - 1000.0).abs() < 20.0),
+        "tick rate held: {rates:?}"
+    );
+    assert!(rss1 < rss0 + 20_000, "memory grew from {rss0} to {rss1} kB");
+    drop(d);
+    peer.close().await;
+    let (code, took) = node.stop(libc::SIGINT, Duration::from_secs(3));
+    assert_eq!(code, Some(0), "{}", node.stderr());
+    assert!(took < Duration::from_secs(1));
+}
+
+/// `-r __ns:=`, `-r __node:=` and topic remapping, as rcl applies them;
+/// with ROS_LOCALHOST_ONLY=1 the node still serves a peer on this host.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn namespace_node_name_and_remapping() {
+    let mut node = start_node_env(
+        44,
+        &[
+            "--ros-args",
+            "-r",
+            "__ns:=/lab",
+            "-r",
+            "__node:=crank1",
+            "-r",
+            "torque_command:=/ctl/tau",
+        ],
+        &[("ROS_LOCALHOST_ONLY", "1")],
+    );
+    let mut peer = RustPeer::new(44, "remap_peer");
+    let cmd = peer.publisher::<Float64>("/ctl/tau", "std_msgs", "Float64", reliable(10));
+    let ms = peer.subscription::<MechanismState>(
+        "/lab/mechanism_state",
+        "flexcrank_msgs",
+        "MechanismState",
+        reliable(10),
+    );
+    tokio::time::timeout(
+        Duration::from_secs(10),
+        cmd.wait_for_subscription(&peer.node),
+    )
+    .await
+    .expect("remapped command topic");
+    tokio::time::timeout(Duration::from_secs(10), ms.wait_for_publisher(&peer.node))
+        .await
+        .expect("namespaced state topic");
+    let t = Instant::now();
+    let mut seen = None;
+    while t.elapsed() < Duration::from_secs(5) && seen.is_none() {
+        cmd.publish(Float64 { data: 0.123 }).unwrap();
+        seen = next_where(&ms, Duration::from_millis(50), |m| {
+            m.torque_command == 0.123
+        })
+        .await;
+    }
+    assert!(seen.is_some(), "commands on the remapped topic are applied");
+    let err = node.stderr();
+    assert!(
+        err.contains("/lab/crank1") && err.contains("/lab/crank1/reset"),
+        "{err}"
+    );
+    assert!(err.contains("localhost only"), "{err}");
+    peer.close().await;
+    let (code, _) = node.stop(libc::SIGTERM, Duration::from_secs(3));
+    assert_eq!(code, Some(0));
+}
+
+/// Bad ROS arguments and environment are refused before any DDS traffic,
+/// with exit code 2 and the argument named.
+#[test]
+fn bad_ros_arguments_and_environment_exit_2() {
+    require_isolation();
+    for (args, env, named) in [
+        (vec!["--ros-args", "-r", "bogus"], None, "bogus"),
+        (
+            vec!["node", "--ros-args", "--frobnicate"],
+            None,
+            "--frobnicate",
+        ),
+        (
+            vec!["node", "--ros-args", "-p", "mesh.n_rod:=3"],
+            None,
+            "mesh.n_rod",
+        ),
+        (
+            vec!["node", "--ros-args", "-p", "node.publish_rate:=3000.0"],
+            None,
+            "node.publish_rate",
+        ),
+        (
+            vec!["node", "--ros-args", "--params-file", "/nonexistent.yaml"],
+            None,
+            "/nonexistent.yaml",
+        ),
+        (vec![], Some(("ROS_DOMAIN_ID", "999")), "ROS_DOMAIN_ID"),
+    ] {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_flexcrank"));
+        c.args(&args);
+        if let Some((k, v)) = env {
+            c.env(k, v);
+        }
+        let o = c.output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(named), "{args:?}: {err}");
+    }
+}
