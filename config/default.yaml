@@ -44,3 +44,4 @@ flexcrank:
       max_speed: 1000.0         # rad/s, overspeed trips the simulation
       qos_depth: 10             # reliable keep-last depth of the publishers
       publish_clock: true       # rosgraph_msgs/Clock on /clock
+      busy_wait_us: 0.0         # wake this early and spin to each deadline (CPU for accuracy)

@@ -42,3 +42,4 @@ flexcrank:
       max_speed: 500.0          # rad/s
       qos_depth: 10
       publish_clock: true
+      busy_wait_us: 0.0         # see config/default.yaml

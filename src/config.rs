@@ -191,6 +191,10 @@ mod node_defaults {
     pub fn publish_clock() -> bool {
         true
     }
+    /// No busy waiting: sleep to each deadline (see `busy_wait_us`).
+    pub fn busy_wait_us() -> f64 {
+        0.0
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -212,6 +216,8 @@ struct RawNode {
     qos_depth: i64,
     #[serde(default = "node_defaults::publish_clock")]
     publish_clock: bool,
+    #[serde(default = "node_defaults::busy_wait_us")]
+    busy_wait_us: f64,
 }
 
 impl Default for RawNode {
@@ -225,6 +231,7 @@ impl Default for RawNode {
             max_speed: node_defaults::max_speed(),
             qos_depth: node_defaults::qos_depth(),
             publish_clock: node_defaults::publish_clock(),
+            busy_wait_us: node_defaults::busy_wait_us(),
         }
     }
 }
@@ -250,6 +257,9 @@ pub struct NodeConfig {
     pub qos_depth: usize,
     /// Publish rosgraph_msgs/Clock on /clock.
     pub publish_clock: bool,
+    /// Wake this long before each deadline and spin to it, µs: trades CPU
+    /// for tick accuracy where the kernel's timer wake-up is late (VMs).
+    pub busy_wait_us: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -359,6 +369,14 @@ fn check_node(n: &RawNode, dt: f64) -> Result<NodeConfig, ConfigError> {
     positive("node.max_torque", n.max_torque)?;
     positive("node.command_timeout", n.command_timeout)?;
     positive("node.max_speed", n.max_speed)?;
+    non_negative("node.busy_wait_us", n.busy_wait_us)?;
+    if n.busy_wait_us * 1e-6 >= 1.0 / n.publish_rate {
+        return Err(invalid(
+            "node.busy_wait_us",
+            n.busy_wait_us,
+            "must be shorter than the control period",
+        ));
+    }
     if !(1..=10_000).contains(&n.qos_depth) {
         return Err(invalid(
             "node.qos_depth",
@@ -376,6 +394,7 @@ fn check_node(n: &RawNode, dt: f64) -> Result<NodeConfig, ConfigError> {
         max_speed: n.max_speed,
         qos_depth: n.qos_depth as usize,
         publish_clock: n.publish_clock,
+        busy_wait_us: n.busy_wait_us,
     })
 }
 

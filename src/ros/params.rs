@@ -160,6 +160,7 @@ struct NodeView {
     max_speed: f64,
     qos_depth: i64,
     publish_clock: bool,
+    busy_wait_us: f64,
 }
 
 impl From<&Config> for ParamView {
@@ -198,6 +199,7 @@ impl From<&Config> for ParamView {
                 max_speed: c.node.max_speed,
                 qos_depth: c.node.qos_depth as i64,
                 publish_clock: c.node.publish_clock,
+                busy_wait_us: c.node.busy_wait_us,
             },
         }
     }
@@ -246,6 +248,6 @@ mod tests {
         );
         assert_eq!(get("node.lockstep"), Some(ParameterValue::Boolean(false)));
         assert_eq!(get("dt"), Some(ParameterValue::Double(1e-5)));
-        assert_eq!(p.len(), 30);
+        assert_eq!(p.len(), 31);
     }
 }

@@ -136,6 +136,7 @@ pub struct TickerIo {
 struct Pacer {
     start: libc::timespec,
     period_ns: i128,
+    spin_ns: i128,
 }
 
 fn now_ts() -> libc::timespec {
@@ -153,7 +154,7 @@ fn ts_ns(ts: &libc::timespec) -> i128 {
 }
 
 impl Pacer {
-    fn new(period: f64) -> Self {
+    fn new(period: f64, spin: f64) -> Self {
         // A 1 ns timer slack makes the kernel wake us at the deadline
         // instead of up to 50 µs later (the default slack).
         // SAFETY: prctl with PR_SET_TIMERSLACK takes an integer argument.
@@ -161,15 +162,17 @@ impl Pacer {
         Pacer {
             start: now_ts(),
             period_ns: (period * 1e9).round() as i128,
+            spin_ns: (spin * 1e9).round() as i128,
         }
     }
 
     /// Sleeps until deadline k; returns its lateness in ns (≥ 0).
     fn wait(&self, k: u64) -> i128 {
         let deadline = ts_ns(&self.start) + i128::from(k) * self.period_ns;
+        let wake = deadline - self.spin_ns;
         let ts = libc::timespec {
-            tv_sec: (deadline / 1_000_000_000) as libc::time_t,
-            tv_nsec: (deadline % 1_000_000_000) as libc::c_long,
+            tv_sec: (wake / 1_000_000_000) as libc::time_t,
+            tv_nsec: (wake % 1_000_000_000) as libc::c_long,
         };
         loop {
             // SAFETY: absolute sleep on CLOCK_MONOTONIC with a valid timespec.
@@ -185,7 +188,12 @@ impl Pacer {
                 break;
             }
         }
-        (ts_ns(&now_ts()) - deadline).max(0)
+        let mut now = ts_ns(&now_ts());
+        while now < deadline {
+            std::hint::spin_loop();
+            now = ts_ns(&now_ts());
+        }
+        now - deadline
     }
 }
 
@@ -223,7 +231,7 @@ pub fn run(config: Config, io: TickerIo) {
     let mut last_command_time: Option<f64> = None;
     let mut watchdog = false;
     let realtime = nc.real_time_factor > 0.0 && !nc.lockstep;
-    let pacer = realtime.then(|| Pacer::new(period / nc.real_time_factor));
+    let pacer = realtime.then(|| Pacer::new(period / nc.real_time_factor, nc.busy_wait_us * 1e-6));
     if realtime {
         raise_priority();
     }

@@ -1,0 +1,270 @@
+//! Real-time benchmark of the node, run inside a private network namespace:
+//!
+//! ```text
+//! cargo build --release --examples
+//! ../shared/tools/isolated-net target/release/examples/node_bench [SECONDS]
+//! ```
+//! (any loopback-only namespace will do; see tests/run for one made by hand).
+//!
+//! 1. The node at 1 kHz, real time, config/hil.yaml, for SECONDS (default
+//!    60): a ros2-client controller answers every mechanism_state with a
+//!    new command; the command-to-state latency is the wall time from
+//!    publishing a command to receiving the first state that applied it.
+//!    Tick lateness and overruns come from /diagnostics, CPU from
+//!    /proc/PID/stat.
+//! 2. Lockstep with the same controller for 5 s: cycles per second.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
+use flexcrank::ros::node::{make_context, reliable};
+use futures::StreamExt;
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
+
+fn node_exe() -> std::path::PathBuf {
+    let me = std::env::current_exe().expect("own path");
+    me.parent()
+        .and_then(|p| p.parent())
+        .expect("target/release")
+        .join("flexcrank")
+}
+
+fn start(domain: u16, extra: &[&str]) -> Child {
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/config/hil.yaml");
+    Command::new(node_exe())
+        .args([
+            "node",
+            "--config",
+            cfg,
+            "--ros-args",
+            "-p",
+            "node.command_timeout:=10.0",
+            "-p",
+        ])
+        .arg(format!(
+            "node.busy_wait_us:={}",
+            std::env::var("BUSY_WAIT_US").unwrap_or_else(|_| "0.0".into())
+        ))
+        .args(extra)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start the node (build it first: cargo build --release)")
+}
+
+fn cpu_ticks(pid: u32) -> u64 {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    let after = s.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = after.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 (1-based), 12 and 13 after the name.
+    f.get(11).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0)
+        + f.get(12).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0)
+}
+
+fn pct(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    flexcrank::study::percentile(v, p)
+}
+
+fn value(d: &DiagnosticArray, key: &str) -> f64 {
+    d.status[0]
+        .values
+        .iter()
+        .find(|kv| kv.key == key)
+        .and_then(|kv| kv.value.parse().ok())
+        .unwrap_or(f64::NAN)
+}
+
+struct Peer {
+    node: ros2_client::Node,
+    cmd: ros2_client::Publisher<Float64>,
+    ms: ros2_client::Subscription<MechanismState>,
+    diag: ros2_client::Subscription<DiagnosticArray>,
+}
+
+fn peer(ctx: &ros2_client::Context) -> Peer {
+    let mut node = ctx
+        .new_node(
+            NodeName::new("/", "bench_controller").unwrap(),
+            NodeOptions::new().enable_rosout(false),
+        )
+        .unwrap();
+    let topic = |node: &ros2_client::Node, n: &str, p: &str, t: &str| {
+        node.create_topic(
+            &Name::parse(n).unwrap(),
+            MessageTypeName::new(p, t),
+            &reliable(10),
+        )
+        .unwrap()
+    };
+    let tc = topic(&node, "/torque_command", "std_msgs", "Float64");
+    let tm = topic(
+        &node,
+        "/mechanism_state",
+        "flexcrank_msgs",
+        "MechanismState",
+    );
+    let td = topic(&node, "/diagnostics", "diagnostic_msgs", "DiagnosticArray");
+    Peer {
+        cmd: node.create_publisher(&tc, None).unwrap(),
+        ms: node.create_subscription(&tm, None).unwrap(),
+        diag: node.create_subscription(&td, None).unwrap(),
+        node,
+    }
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() {
+    let seconds: f64 = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(60.0);
+    if std::env::var("ISOLATED_NET").is_err() && std::env::var("FLEXCRANK_TEST_ISOLATED").is_err() {
+        eprintln!("node_bench: run inside a loopback-only network namespace (../shared/tools/isolated-net)");
+        std::process::exit(2);
+    }
+
+    // 1. Real time.
+    let mut child = start(71, &[]);
+    let ctx = make_context(71, false).unwrap();
+    let mut p = peer(&ctx);
+    let spinner = p.node.spinner().unwrap();
+    let spin = tokio::spawn(async move {
+        let _ = spinner.spin().await;
+    });
+    tokio::time::timeout(
+        Duration::from_secs(10),
+        p.cmd.wait_for_subscription(&p.node),
+    )
+    .await
+    .expect("discovery");
+    tokio::time::timeout(Duration::from_secs(10), p.ms.wait_for_publisher(&p.node))
+        .await
+        .expect("discovery");
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let (cpu0, t_cpu0) = (cpu_ticks(child.id()), Instant::now());
+    let rows = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let diag_task = {
+        let diag = p.diag;
+        let rows = std::sync::Arc::clone(&rows);
+        tokio::spawn(async move {
+            let s = diag.async_stream();
+            futures::pin_mut!(s);
+            while let Some(Ok((d, _))) = s.next().await {
+                rows.lock().unwrap().push((
+                    value(&d, "tick_lateness_p99_us"),
+                    value(&d, "tick_lateness_max_us"),
+                    value(&d, "overruns"),
+                    value(&d, "real_time_factor"),
+                ));
+            }
+        })
+    };
+    let mut latencies = Vec::new();
+    let mut pending: std::collections::VecDeque<(f64, Instant)> = Default::default();
+    let stream = p.ms.async_stream();
+    futures::pin_mut!(stream);
+    let t0 = Instant::now();
+    let mut seq = 0u64;
+    while t0.elapsed().as_secs_f64() < seconds {
+        let Ok(Some(Ok((m, _)))) =
+            tokio::time::timeout(Duration::from_secs(1), stream.next()).await
+        else {
+            continue;
+        };
+        // The node applies the latest command at each tick; commands that a
+        // later one superseded before a tick are never applied.
+        if let Some(i) = pending.iter().position(|&(v, _)| v == m.torque_command) {
+            latencies.push(pending[i].1.elapsed().as_secs_f64() * 1e3);
+            pending.drain(..=i);
+        }
+        seq += 1;
+        let v = 1e-6 * (seq % 100_000) as f64;
+        p.cmd.publish(Float64 { data: v }).unwrap();
+        pending.push_back((v, Instant::now()));
+    }
+    let cpu1 = cpu_ticks(child.id());
+    let hz = 100.0; // USER_HZ on Linux
+    let cpu = (cpu1 - cpu0) as f64 / hz / t_cpu0.elapsed().as_secs_f64() * 100.0;
+    // SAFETY: kill(2) on our child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let _ = child.wait();
+    diag_task.abort();
+    let rows = rows.lock().unwrap().clone();
+    drop(p.node);
+    let _ = tokio::time::timeout(Duration::from_secs(1), spin).await;
+    drop(ctx);
+    let worst_p99 = rows.iter().map(|r| r.0).fold(0.0f64, f64::max);
+    let mut p99s: Vec<f64> = rows.iter().map(|r| r.0).collect();
+    let median_p99 = pct(&mut p99s, 50.0);
+    let worst_max = rows.iter().map(|r| r.1).fold(0.0f64, f64::max);
+    let overruns = rows.last().map_or(f64::NAN, |r| r.2);
+    let mut rtf: Vec<f64> = rows.iter().map(|r| r.3).collect();
+    println!(
+        "real time, 1 kHz, {seconds} s, {} diagnostics periods:",
+        rows.len()
+    );
+    println!(
+        "  tick lateness p99 per 1-s period: median {median_p99:.1} µs, worst {worst_p99:.1} µs; max {worst_max:.1} µs; overruns {overruns}"
+    );
+    println!("  real-time factor median {:.4}", pct(&mut rtf, 50.0));
+    println!(
+        "  command-to-state latency: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms ({} samples)",
+        pct(&mut latencies, 50.0),
+        pct(&mut latencies, 99.0),
+        latencies.last().copied().unwrap_or(f64::NAN),
+        latencies.len()
+    );
+    println!("  node CPU: {cpu:.1} % of one core");
+
+    // 2. Lockstep.
+    let mut child = start(72, &["-p", "node.lockstep:=true"]);
+    let ctx = make_context(72, false).unwrap();
+    let p = peer(&ctx);
+    let spinner = {
+        let mut n = p.node;
+        let s = n.spinner().unwrap();
+        (n, s)
+    };
+    let (node, s) = spinner;
+    let spin = tokio::spawn(async move {
+        let _ = s.spin().await;
+    });
+    tokio::time::timeout(Duration::from_secs(10), p.cmd.wait_for_subscription(&node))
+        .await
+        .expect("discovery");
+    tokio::time::timeout(Duration::from_secs(10), p.ms.wait_for_publisher(&node))
+        .await
+        .expect("discovery");
+    let stream = p.ms.async_stream();
+    futures::pin_mut!(stream);
+    // Prime: repeat until the first state comes.
+    loop {
+        p.cmd.publish(Float64 { data: 0.01 }).unwrap();
+        if let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(200), stream.next()).await {
+            break;
+        }
+    }
+    while let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(100), stream.next()).await {}
+    let t0 = Instant::now();
+    let mut cycles = 0u64;
+    while t0.elapsed() < Duration::from_secs(5) {
+        p.cmd.publish(Float64 { data: 0.01 }).unwrap();
+        match tokio::time::timeout(Duration::from_secs(1), stream.next()).await {
+            Ok(Some(Ok(_))) => cycles += 1,
+            _ => break,
+        }
+    }
+    println!(
+        "lockstep with a ros2-client controller: {:.0} cycles/s",
+        cycles as f64 / t0.elapsed().as_secs_f64()
+    );
+    // SAFETY: kill(2) on our child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let _ = child.wait();
+    drop(node);
+    let _ = tokio::time::timeout(Duration::from_secs(1), spin).await;
+    drop(ctx);
+}
