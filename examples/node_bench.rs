@@ -32,20 +32,22 @@ fn node_exe() -> std::path::PathBuf {
 
 fn start(domain: u16, extra: &[&str]) -> Child {
     let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/config/hil.yaml");
+    let mut args: Vec<String> = vec!["node".into(), "--config".into(), cfg.into()];
+    // BENCH_RECORD=DIR: record a bag too (to measure what recording costs).
+    if let Ok(dir) = std::env::var("BENCH_RECORD") {
+        args.extend([
+            "--record".into(),
+            format!("{dir}-{domain}"),
+            "--overwrite".into(),
+        ]);
+    }
+    args.extend(["--ros-args", "-p", "node.command_timeout:=10.0", "-p"].map(String::from));
+    args.push(format!(
+        "node.busy_wait_us:={}",
+        std::env::var("BUSY_WAIT_US").unwrap_or_else(|_| "0.0".into())
+    ));
     Command::new(node_exe())
-        .args([
-            "node",
-            "--config",
-            cfg,
-            "--ros-args",
-            "-p",
-            "node.command_timeout:=10.0",
-            "-p",
-        ])
-        .arg(format!(
-            "node.busy_wait_us:={}",
-            std::env::var("BUSY_WAIT_US").unwrap_or_else(|_| "0.0".into())
-        ))
+        .args(&args)
         .args(extra)
         .env("ROS_DOMAIN_ID", domain.to_string())
         .stdout(Stdio::null())
@@ -158,6 +160,7 @@ async fn main() {
                     value(&d, "tick_lateness_max_us"),
                     value(&d, "overruns"),
                     value(&d, "real_time_factor"),
+                    value(&d, "bag_dropped"),
                 ));
             }
         })
@@ -210,6 +213,9 @@ async fn main() {
         "  tick lateness p99 per 1-s period: median {median_p99:.1} µs, worst {worst_p99:.1} µs; max {worst_max:.1} µs; overruns {overruns}"
     );
     println!("  real-time factor median {:.4}", pct(&mut rtf, 50.0));
+    if let Some(r) = rows.last().filter(|r| r.4.is_finite()) {
+        println!("  bag samples dropped: {}", r.4);
+    }
     println!(
         "  command-to-state latency: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms ({} samples)",
         pct(&mut latencies, 50.0),

@@ -10,6 +10,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bag;
 pub mod config;
 pub mod fem;
 pub mod mechanism;

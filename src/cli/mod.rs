@@ -1,6 +1,7 @@
 //! Command-line parsing and the offline commands. Anything that touches
 //! files or the terminal lives here, not in the library.
 
+mod bag;
 mod modes;
 mod node;
 mod output;
@@ -49,6 +50,8 @@ enum Command {
     Section(section::Args),
     Paper(paper::Args),
     Tolerance(tolerance::Args),
+    Replay(bag::ReplayArgs),
+    Bag(bag::BagArgs),
 }
 
 /// Parses the command line and runs the command.
@@ -69,12 +72,16 @@ pub fn run() -> ExitCode {
         Some(Command::Section(a)) => section::run(a),
         Some(Command::Paper(a)) => paper::run(a),
         Some(Command::Tolerance(a)) => tolerance::run(a),
+        Some(Command::Replay(a)) => bag::replay(a),
+        Some(Command::Bag(a)) => bag::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("flexcrank: {e:#}");
-            if is_bad_input(&e) {
+            if e.is::<bag::Diverged>() {
+                ExitCode::from(bag::EXIT_DIVERGED)
+            } else if is_bad_input(&e) {
                 ExitCode::from(EXIT_BAD_INPUT)
             } else {
                 ExitCode::from(EXIT_FAILURE)

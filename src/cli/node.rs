@@ -25,6 +25,16 @@ pub struct Args {
     /// Base config (ROS 2 parameter file); --params-file and -p in --ros-args apply on top.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+    /// Record everything the node publishes and receives into this rosbag2
+    /// bag directory (DIR/metadata.yaml, DIR/<name>_0.mcap).
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
+    /// Replace an existing bag in the --record directory.
+    #[arg(long)]
+    overwrite: bool,
+    /// Store chunks uncompressed (default: zstd).
+    #[arg(long)]
+    no_compression: bool,
     /// ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-r __node:=name]
     /// [-p name:=value] [--params-file FILE] [--log-level LEVEL].
     #[arg(
@@ -39,8 +49,8 @@ impl Args {
     /// The node on the embedded default, with these ROS arguments.
     pub fn from_ros_args(ros_args: Vec<String>) -> Self {
         Args {
-            config: None,
             ros_args,
+            ..Args::default()
         }
     }
 }
@@ -96,7 +106,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             });
         anyhow::Error::new(e).context(format!("config ({from}, params files, -p)"))
     })?;
+    if let Some(dir) = &a.record {
+        if !a.overwrite && flexcrank::bag::holds_bag(dir) {
+            return Err(BadInput(flexcrank::bag::BagError::Exists(dir.clone()).to_string()).into());
+        }
+    }
     let settings = NodeSettings {
+        record: a
+            .record
+            .as_ref()
+            .map(|dir| flexcrank::ros::recorder::RecordSettings {
+                dir: dir.clone(),
+                overwrite: a.overwrite,
+                zstd: !a.no_compression,
+            }),
+        config_yaml: flexcrank::ros::params::config_yaml(&config),
         parameters: declared_parameters(&config),
         config,
         names,

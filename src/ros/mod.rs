@@ -5,4 +5,5 @@ pub mod args;
 pub mod msgs;
 pub mod node;
 pub mod params;
+pub mod recorder;
 pub mod ticker;

@@ -36,6 +36,10 @@ pub struct NodeSettings {
     pub localhost_only: bool,
     /// The parameters to declare.
     pub parameters: Vec<(String, ParameterValue)>,
+    /// Record a bag, and where.
+    pub record: Option<super::recorder::RecordSettings>,
+    /// The config as YAML, stored in the bag for replay.
+    pub config_yaml: String,
 }
 
 /// Why the node could not run.
@@ -52,6 +56,9 @@ pub enum NodeError {
     /// A name is not valid for ROS.
     #[error("invalid ROS name `{0}`")]
     Name(String),
+    /// The bag cannot be recorded.
+    #[error("cannot record: {0}")]
+    Record(#[from] crate::bag::BagError),
 }
 
 fn create<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, NodeError> {
@@ -152,6 +159,8 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
         domain_id,
         localhost_only,
         parameters,
+        record,
+        config_yaml,
     } = settings;
     let nc = config.node.clone();
     let ep = Endpoints::new(&names);
@@ -301,6 +310,53 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
         ep.pause
     );
 
+    // The recorder: the topics in this order are indices 0..5.
+    let (recorder, bag_thread) = match &record {
+        None => (None, None),
+        Some(r) => {
+            let topics = vec![
+                crate::bag::TopicInfo {
+                    name: ep.torque_command.clone(),
+                    ty: "std_msgs/msg/Float64".into(),
+                    reliable: false,
+                    depth,
+                },
+                crate::bag::TopicInfo {
+                    name: ep.joint_states.clone(),
+                    ty: "sensor_msgs/msg/JointState".into(),
+                    reliable: true,
+                    depth,
+                },
+                crate::bag::TopicInfo {
+                    name: ep.mechanism_state.clone(),
+                    ty: "flexcrank_msgs/msg/MechanismState".into(),
+                    reliable: true,
+                    depth,
+                },
+                crate::bag::TopicInfo {
+                    name: ep.clock.clone(),
+                    ty: "rosgraph_msgs/msg/Clock".into(),
+                    reliable: true,
+                    depth,
+                },
+                crate::bag::TopicInfo {
+                    name: ep.diagnostics.clone(),
+                    ty: "diagnostic_msgs/msg/DiagnosticArray".into(),
+                    reliable: true,
+                    depth,
+                },
+            ];
+            let (rec, h) = super::recorder::Recorder::start(r, topics, &config_yaml)?;
+            log::info!("recording to {}", r.dir.display());
+            (Some(rec), Some(h))
+        }
+    };
+    const REC_CMD: usize = 0;
+    const REC_JS: usize = 1;
+    const REC_MS: usize = 2;
+    const REC_CLOCK: usize = 3;
+    const REC_DIAG: usize = 4;
+
     // The tick loop.
     let commands = Arc::new(Commands::default());
     let (lock_tx, lock_rx) = std::sync::mpsc::sync_channel::<f64>(1024);
@@ -324,13 +380,21 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
     let max_torque = nc.max_torque;
     let lockstep = nc.lockstep;
     let cmd_counts = Arc::clone(&commands);
+    let cmd_rec = recorder.clone();
     let cmd_task = async move {
         let stream = sub_cmd.async_stream();
         futures::pin_mut!(stream);
         let mut last_warn: Option<Instant> = None;
         while let Some(r) = stream.next().await {
-            let Ok((msg, _info)) = r else { continue };
+            let Ok((msg, info)) = r else { continue };
             cmd_counts.received.fetch_add(1, Ordering::Relaxed);
+            if let Some(rec) = &cmd_rec {
+                let now = super::recorder::wall_ns();
+                let sent = info
+                    .source_timestamp()
+                    .map_or(now, |t| u64::try_from(t.to_nanos()).unwrap_or(now));
+                rec.record(REC_CMD, now, sent, &msg);
+            }
             let v = msg.data;
             if !v.is_finite() {
                 cmd_counts.rejected.fetch_add(1, Ordering::Relaxed);
@@ -372,25 +436,36 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
     let hw_id = names.fqn();
     let last = Arc::new(std::sync::Mutex::new(None::<Diag>));
     let last_pub = Arc::clone(&last);
+    let pub_rec = recorder.clone();
     let pub_task = async move {
         while let Some(out) = out_rx.recv().await {
             match out {
                 Output::Tick(snap) => {
                     let stamp = Time::from_seconds(snap.state.time);
+                    let js = joint_state(&snap, stamp);
+                    let ms = mechanism_state(&snap, stamp, &dof_names, &nodes_info, source);
+                    let now = super::recorder::wall_ns();
                     if let Some(p) = &pub_clock {
-                        let _ = p.publish(Clock { clock: stamp });
+                        let c = Clock { clock: stamp };
+                        if let Some(r) = &pub_rec {
+                            r.record(REC_CLOCK, now, now, &c);
+                        }
+                        let _ = p.publish(c);
                     }
-                    let _ = pub_js.publish(joint_state(&snap, stamp));
-                    let _ = pub_ms.publish(mechanism_state(
-                        &snap,
-                        stamp,
-                        &dof_names,
-                        &nodes_info,
-                        source,
-                    ));
+                    if let Some(r) = &pub_rec {
+                        r.record(REC_JS, now, now, &js);
+                        r.record(REC_MS, now, now, &ms);
+                    }
+                    let _ = pub_js.publish(js);
+                    let _ = pub_ms.publish(ms);
                 }
                 Output::Diag(d) => {
-                    let msg = diagnostics(&d, &diag_counts, &hw_id, source);
+                    let status = pub_rec.as_ref().map(|r| &*r.status);
+                    let msg = diagnostics(&d, &diag_counts, &hw_id, source, status);
+                    if let Some(r) = &pub_rec {
+                        let now = super::recorder::wall_ns();
+                        r.record(REC_DIAG, now, now, &msg);
+                    }
                     let _ = pub_diag.publish(msg);
                     if let Ok(mut l) = last_pub.lock() {
                         *l = Some(*d);
@@ -484,6 +559,12 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
     // tasks, dropped with `work`), the node, the spinner, the context.
     let _ = ctl_tx.send(Control::Shutdown);
     let _ = tokio::task::spawn_blocking(move || ticker.join()).await;
+    // The tasks (and their recorder handles) are gone: the last sender
+    // drops here and the bag thread finishes the file.
+    drop(recorder);
+    if let Some(h) = bag_thread {
+        let _ = tokio::task::spawn_blocking(move || h.join()).await;
+    }
     drop(node);
     let _ = tokio::time::timeout(Duration::from_millis(500), spin_task).await;
     drop(context);
@@ -611,7 +692,14 @@ fn kv(key: &str, value: impl ToString) -> KeyValue {
 }
 
 /// The /diagnostics message of a period.
-pub fn diagnostics(d: &Diag, c: &Commands, hw: &str, source: TorqueSource) -> DiagnosticArray {
+pub fn diagnostics(
+    d: &Diag,
+    c: &Commands,
+    hw: &str,
+    source: TorqueSource,
+    bag: Option<&super::recorder::RecordStatus>,
+) -> DiagnosticArray {
+    let bag_failure = bag.and_then(|b| b.failed.lock().ok().and_then(|f| f.clone()));
     let rtf = if d.wall > 0.0 { d.sim / d.wall } else { 0.0 };
     let rate = if d.wall > 0.0 {
         d.ticks as f64 / d.wall
@@ -620,6 +708,13 @@ pub fn diagnostics(d: &Diag, c: &Commands, hw: &str, source: TorqueSource) -> Di
     };
     let hil = source == TorqueSource::Command;
     let (level, message) = match d.status {
+        _ if bag_failure.is_some() => (
+            DiagnosticStatus::ERROR,
+            format!(
+                "recording stopped: {}",
+                bag_failure.clone().unwrap_or_default()
+            ),
+        ),
         Status::Tripped => (DiagnosticStatus::ERROR, format!("tripped: {}", d.message)),
         Status::Paused => (DiagnosticStatus::OK, "paused".to_string()),
         Status::Running if d.watchdog && (hil || d.commanded) => (
@@ -637,6 +732,15 @@ pub fn diagnostics(d: &Diag, c: &Commands, hw: &str, source: TorqueSource) -> Di
     } else {
         "ok"
     };
+    let mut bag_values = Vec::new();
+    if let Some(b) = bag {
+        bag_values.push(kv("bag_recorded", b.queued.load(Ordering::Relaxed)));
+        bag_values.push(kv("bag_dropped", b.dropped.load(Ordering::Relaxed)));
+        bag_values.push(kv(
+            "bag_status",
+            bag_failure.as_deref().unwrap_or("recording"),
+        ));
+    }
     DiagnosticArray {
         header: Header {
             stamp: Time::from_seconds(d.sim_time),
@@ -654,8 +758,14 @@ pub fn diagnostics(d: &Diag, c: &Commands, hw: &str, source: TorqueSource) -> Di
                 kv("tick_lateness_p99_us", format!("{:.1}", d.lateness_us.1)),
                 kv("tick_lateness_max_us", format!("{:.1}", d.lateness_us.2)),
                 kv("overruns", d.overruns),
-                kv("solver_time_per_tick_mean_us", format!("{:.2}", d.solve_us.0)),
-                kv("solver_time_per_tick_max_us", format!("{:.2}", d.solve_us.1)),
+                kv(
+                    "solver_time_per_tick_mean_us",
+                    format!("{:.2}", d.solve_us.0),
+                ),
+                kv(
+                    "solver_time_per_tick_max_us",
+                    format!("{:.2}", d.solve_us.1),
+                ),
                 kv("commands_received", c.received.load(Ordering::Relaxed)),
                 kv("commands_rejected", c.rejected.load(Ordering::Relaxed)),
                 kv("commands_saturated", c.saturated.load(Ordering::Relaxed)),
@@ -665,7 +775,10 @@ pub fn diagnostics(d: &Diag, c: &Commands, hw: &str, source: TorqueSource) -> Di
                 kv("sim_time_s", format!("{:.6}", d.sim_time)),
                 kv("crank_speed_rad_s", format!("{:.4}", d.omega)),
                 kv("mid_defl_m", format!("{:e}", d.mid_defl)),
-            ],
+            ]
+            .into_iter()
+            .chain(bag_values)
+            .collect(),
         }],
     }
 }

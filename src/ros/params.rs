@@ -84,6 +84,19 @@ pub fn declared_parameters(config: &Config) -> Vec<(String, ParameterValue)> {
     out
 }
 
+/// The config as a ROS 2 parameter file for node `flexcrank` (what a bag
+/// stores, and what `replay` reads back).
+pub fn config_yaml(config: &Config) -> String {
+    let mut params = Mapping::new();
+    params.insert(
+        Value::String("ros__parameters".into()),
+        serde_yaml_ng::to_value(ParamView::from(config)).unwrap_or(Value::Null),
+    );
+    let mut top = Mapping::new();
+    top.insert(Value::String("flexcrank".into()), Value::Mapping(params));
+    serde_yaml_ng::to_string(&top).unwrap_or_default()
+}
+
 fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, ParameterValue)>) {
     match v {
         Value::Mapping(m) => {
@@ -234,6 +247,25 @@ mod tests {
         assert!(e.to_string().contains("lenght"), "{e}");
         // A renamed node still takes the base file's flexcrank section.
         assert!(merged_config(DEFAULT_YAML, &[], &[], "/lab/other").is_ok());
+    }
+
+    /// The stored YAML parses back to the same config, bit for bit.
+    #[test]
+    fn config_yaml_round_trips() {
+        let c = Config {
+            dt: 2.5e-6,
+            offset: 0.0123,
+            ..Config::embedded_default()
+        };
+        let back = Config::from_yaml(&config_yaml(&c), "flexcrank").unwrap();
+        assert_eq!(
+            back,
+            Config {
+                node: back.node.clone(),
+                ..c.clone()
+            }
+        );
+        assert_eq!(back.node, c.node);
     }
 
     #[test]

@@ -1,0 +1,109 @@
+//! `flexcrank bag recover` and `flexcrank replay`.
+
+use std::path::PathBuf;
+
+use flexcrank::bag;
+
+use super::{load_config, BadInput};
+
+/// Work on recorded bags.
+#[derive(clap::Args, Debug)]
+pub struct BagArgs {
+    #[command(subcommand)]
+    command: BagCommand,
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum BagCommand {
+    /// Rebuilds a readable bag after the recorder was killed (SIGKILL, power
+    /// loss): keeps every message up to the last flushed chunk (at most a
+    /// second is lost), writes the MCAP summary and metadata.yaml.
+    Recover {
+        /// The bag directory.
+        dir: PathBuf,
+    },
+}
+
+pub fn run(a: BagArgs) -> anyhow::Result<()> {
+    match a.command {
+        BagCommand::Recover { dir } => {
+            if !dir.is_dir() {
+                return Err(BadInput(format!("{} is not a bag directory", dir.display())).into());
+            }
+            let (n, truncated) = bag::recover(&dir).map_err(|e| BadInput(e.to_string()))?;
+            println!(
+                "{}: {n} messages kept{}",
+                dir.display(),
+                if truncated {
+                    " (the file was cut short; its torn end was dropped)"
+                } else {
+                    ""
+                }
+            );
+            Ok(())
+        }
+    }
+}
+
+/// Re-runs the solver with the torque commands recorded in BAG, tick by
+/// tick, and compares every recorded mechanism_state with the re-computed
+/// one, bit for bit. Exit code 0 when identical; 1 at the first divergence
+/// (printed: time, quantity, both values). The config is the one stored
+/// in the bag unless --config gives another.
+#[derive(clap::Args, Debug)]
+pub struct ReplayArgs {
+    /// The bag directory.
+    bag: PathBuf,
+    /// Replay with this config instead of the recorded one.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+}
+
+/// Exit code for a replay that diverged.
+pub const EXIT_DIVERGED: u8 = 1;
+
+/// A replay that ran and differed.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Diverged(pub String);
+
+pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
+    let contents = bag::read(&a.bag, false).map_err(|e| BadInput(e.to_string()))?;
+    let config = match &a.config {
+        Some(p) => load_config(p)?,
+        None => {
+            let yaml = contents.config_yaml.as_deref().ok_or_else(|| {
+                BadInput(format!(
+                    "{} stores no config; pass --config",
+                    a.bag.display()
+                ))
+            })?;
+            flexcrank::Config::from_yaml(yaml, "flexcrank")
+                .map_err(|e| BadInput(format!("the config stored in the bag is not valid: {e}")))?
+        }
+    };
+    let report = bag::replay::replay(&contents, &config).map_err(|e| BadInput(e.to_string()))?;
+    match report.divergence {
+        None => {
+            println!(
+                "identical: {} recorded states re-computed bit for bit{}",
+                report.states,
+                if report.resets > 0 {
+                    format!(" ({} resets)", report.resets)
+                } else {
+                    String::new()
+                }
+            );
+            Ok(())
+        }
+        Some(d) => Err(Diverged(format!(
+            "diverged at t = {} s in {}: recorded {:e}, replayed {:e} (after {} identical states)",
+            d.time,
+            d.quantity,
+            d.recorded,
+            d.replayed,
+            report.states - 1
+        ))
+        .into()),
+    }
+}

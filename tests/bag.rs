@@ -1,0 +1,331 @@
+//! rosbag2 bags: written by `simulate --bag` and `node --record`, read by
+//! independent readers (rosbags, mcap + mcap-ros2-support), replayed bit
+//! for bit, recovered after SIGKILL, and refused when they should be.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use common::*;
+use flexcrank::ros::msgs::{Float64, MechanismState};
+use flexcrank::ros::node::{best_effort, reliable};
+
+/// The readers' JSON (tests/peers/read_bag.py).
+fn read_with_python(bag: &Path) -> serde_json::Value {
+    let o = Command::new(python())
+        .arg(repo().join("tests/peers/read_bag.py"))
+        .arg(bag)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "read_bag.py: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+fn replay(bag: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["replay", bag.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    flexcrank(&args)
+}
+
+fn csv_column(path: &Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let idx = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == name)
+        .unwrap();
+    lines
+        .map(|l| l.split(',').nth(idx).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn simulate_bag_reads_back_in_both_readers_and_replays_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("run");
+    let csv = dir.path().join("run.csv");
+    let cfg = repo().join("config/paper-max-stiffness.yaml");
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--duration",
+        "0.2",
+        "--output",
+        csv.to_str().unwrap(),
+        "--bag",
+        bag.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(bag.join("metadata.yaml").exists() && bag.join("run_0.mcap").exists());
+    let r = read_with_python(&bag);
+    for topic in ["/joint_states", "/mechanism_state", "/clock"] {
+        assert_eq!(r["rosbags"]["counts"][topic], 200, "{topic}: {r}");
+        assert_eq!(r["rosbags"]["metadata_counts"][topic], 200);
+        assert_eq!(r["mcap"]["counts"][topic], 200);
+    }
+    assert_eq!(
+        r["rosbags"]["types"]["/mechanism_state"],
+        "flexcrank_msgs/msg/MechanismState"
+    );
+    assert_eq!(r["mcap"]["profile"], "ros2");
+    // Values: rosbags' decoding equals what the simulator computed (the CSV
+    // rows at the same times, round-trip formatted), field by field.
+    let phi = csv_column(&csv, "phi");
+    let mid = csv_column(&csv, "mid_defl");
+    let u3 = csv_column(&csv, "u3");
+    for s in r["rosbags"]["samples"]["/mechanism_state"]
+        .as_array()
+        .unwrap()
+    {
+        let k = (s["step"].as_u64().unwrap() / 100) as usize; // CSV row k is t = k ms
+        assert_eq!(
+            s["crank_angle"].as_f64().unwrap().to_bits(),
+            phi[k].to_bits()
+        );
+        assert_eq!(s["mid_defl"].as_f64().unwrap().to_bits(), mid[k].to_bits());
+        assert_eq!(
+            s["dof_values"][4].as_f64().unwrap().to_bits(),
+            u3[k].to_bits(),
+            "u3 is DOF 4"
+        );
+        assert_eq!(s["dof_names"][4], "u3");
+        assert_eq!(s["nodes"][3]["number"], 3);
+    }
+    let js = &r["rosbags"]["samples"]["/joint_states"][2];
+    assert_eq!(
+        js["name"],
+        serde_json::json!(["crank_joint", "rod_joint", "slider_joint"])
+    );
+    assert_eq!(
+        js["position"][0].as_f64().unwrap().to_bits(),
+        phi[200].to_bits()
+    );
+    let last = &r["mcap"]["last_mechanism_state"];
+    assert_eq!(
+        last["crank_angle"].as_f64().unwrap().to_bits(),
+        phi[200].to_bits()
+    );
+
+    let o = replay(&bag, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("200 recorded states"));
+    let other = repo().join("config/paper-min-stiffness.yaml");
+    let o = replay(&bag, &["--config", other.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("diverged at t = 0.001 s in crank_angle"), "{e}");
+}
+
+/// A recording node driven by a controller: the bag holds every topic and
+/// every command, in the counts the node reports, with the values the
+/// controller received, and replays bit for bit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn node_recording_matches_what_was_sent_and_replays() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("rec");
+    let hil = repo().join("config/hil.yaml");
+    let mut node = start_node(
+        51,
+        &[
+            "node",
+            "--config",
+            hil.to_str().unwrap(),
+            "--record",
+            bag.to_str().unwrap(),
+        ],
+    );
+    let mut peer = RustPeer::new(51, "rec_peer");
+    let cmd = peer.publisher::<Float64>("/torque_command", "std_msgs", "Float64", best_effort(10));
+    let ms = peer.subscription::<MechanismState>(
+        "/mechanism_state",
+        "flexcrank_msgs",
+        "MechanismState",
+        reliable(10),
+    );
+    tokio::time::timeout(
+        Duration::from_secs(10),
+        cmd.wait_for_subscription(&peer.node),
+    )
+    .await
+    .expect("discovery");
+    tokio::time::timeout(Duration::from_secs(10), ms.wait_for_publisher(&peer.node))
+        .await
+        .expect("discovery");
+    let mut received = std::collections::BTreeMap::new();
+    let t0 = Instant::now();
+    let mut i = 0u32;
+    while t0.elapsed() < Duration::from_secs(2) {
+        i += 1;
+        cmd.publish(Float64 {
+            data: 0.001 * f64::from(i % 50),
+        })
+        .unwrap();
+        if let Some(m) = next_where(&ms, Duration::from_millis(5), |_| true).await {
+            received.insert(m.step, m.crank_angle);
+        }
+    }
+    peer.close().await;
+    let (code, took) = node.stop(libc::SIGINT, Duration::from_secs(3));
+    let err = node.stderr();
+    assert_eq!(code, Some(0), "{err}");
+    assert!(took < Duration::from_secs(1), "stopped in {took:?}");
+    // The node's own count line: "bag DIR finished: /torque_command N, ...".
+    let line = err
+        .lines()
+        .find(|l| l.contains("finished:"))
+        .unwrap_or_else(|| panic!("{err}"));
+    let r = read_with_python(&bag);
+    for part in line.split("finished: ").nth(1).unwrap().split(", ") {
+        let (topic, n) = part.rsplit_once(' ').unwrap();
+        let n: u64 = n.parse().unwrap();
+        assert_eq!(
+            r["rosbags"]["counts"][topic].as_u64().unwrap_or(0),
+            n,
+            "{topic}"
+        );
+        assert_eq!(
+            r["mcap"]["counts"][topic].as_u64().unwrap_or(0),
+            n,
+            "{topic}"
+        );
+    }
+    assert!(
+        r["rosbags"]["counts"]["/torque_command"].as_u64().unwrap() > 100,
+        "commands recorded"
+    );
+    assert!(r["rosbags"]["counts"]["/diagnostics"].as_u64().unwrap() >= 1);
+    // What the controller received is what the bag holds.
+    let contents = flexcrank::bag::read(&bag, false).unwrap();
+    let mut matched = 0;
+    for m in contents
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/mechanism_state")
+    {
+        let s: MechanismState = flexcrank::bag::decode(&m.data).unwrap();
+        if let Some(a) = received.get(&s.step) {
+            assert_eq!(a.to_bits(), s.crank_angle.to_bits());
+            matched += 1;
+        }
+    }
+    assert!(matched > 100, "matched {matched} states");
+    let o = replay(&bag, &[]);
+    assert!(
+        o.status.success(),
+        "replay: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// SIGKILL mid-recording, then `bag recover`: a readable bag with at least
+/// everything up to the last flush (chunks close every second).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn killed_recording_is_recovered() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("killed");
+    let mut node = start_node(52, &["node", "--record", bag.to_str().unwrap()]);
+    tokio::time::sleep(Duration::from_millis(3500)).await;
+    let (code, _) = node.stop(libc::SIGKILL, Duration::from_secs(3));
+    assert_eq!(code, None, "killed");
+    assert!(
+        !bag.join("metadata.yaml").exists(),
+        "no clean finish after SIGKILL"
+    );
+    let o = flexcrank(&["bag", "recover", bag.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = read_with_python(&bag);
+    let n = r["rosbags"]["counts"]["/mechanism_state"].as_u64().unwrap();
+    // ~3 s of 1 kHz states ran; at most the last second is lost.
+    assert!(n >= 1500, "{n} states kept: {r}");
+    assert_eq!(r["mcap"]["counts"]["/mechanism_state"].as_u64().unwrap(), n);
+    let o = replay(&bag, &[]);
+    assert!(
+        o.status.success(),
+        "replay: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
+fn bad_bags_and_directories_are_refused_clearly() {
+    require_isolation();
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = repo().join("config/paper-max-stiffness.yaml");
+    let bag = dir.path().join("b");
+    let csv = dir.path().join("x.csv");
+    let sim = |extra: &[&str]| {
+        let mut a = vec![
+            "simulate",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--duration",
+            "0.01",
+            "--output",
+            csv.to_str().unwrap(),
+            "--bag",
+            bag.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        flexcrank(&a)
+    };
+    assert!(sim(&[]).status.success());
+    // An existing bag is refused, by simulate and by the node, unless --overwrite.
+    let o = sim(&[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--overwrite"));
+    let o = flexcrank(&["node", "--record", bag.to_str().unwrap()]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(sim(&["--overwrite"]).status.success());
+    // An unwritable place.
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--duration",
+        "0.01",
+        "--output",
+        csv.to_str().unwrap(),
+        "--bag",
+        "/proc/flexcrank-bag",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/proc/flexcrank-bag"));
+    // A corrupt bag.
+    let bad = dir.path().join("bad");
+    std::fs::create_dir(&bad).unwrap();
+    std::fs::write(bad.join("bad_0.mcap"), b"this is not an mcap file at all").unwrap();
+    for o in [
+        replay(&bad, &[]),
+        flexcrank(&["bag", "recover", bad.to_str().unwrap()]),
+    ] {
+        assert_eq!(o.status.code(), Some(2));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            e.contains("not an MCAP file") && e.contains("bad_0.mcap"),
+            "{e}"
+        );
+    }
+    // A bag cut in the middle is refused by replay, rescued by recover.
+    let cut = dir.path().join("cut");
+    std::fs::create_dir(&cut).unwrap();
+    let whole = std::fs::read(bag.join("b_0.mcap")).unwrap();
+    std::fs::write(cut.join("cut_0.mcap"), &whole[..whole.len() * 2 / 3]).unwrap();
+    assert_eq!(replay(&cut, &[]).status.code(), Some(2));
+    assert!(flexcrank(&["bag", "recover", cut.to_str().unwrap()])
+        .status
+        .success());
+}
