@@ -253,19 +253,13 @@ mod tests {
     #[test]
     fn config_yaml_round_trips() {
         let c = Config {
-            dt: 2.5e-6,
             offset: 0.0123,
+            damping_alpha: 3.5,
+            mt1: -0.0371,
             ..Config::embedded_default()
         };
         let back = Config::from_yaml(&config_yaml(&c), "flexcrank").unwrap();
-        assert_eq!(
-            back,
-            Config {
-                node: back.node.clone(),
-                ..c.clone()
-            }
-        );
-        assert_eq!(back.node, c.node);
+        assert_eq!(back, c);
     }
 
     #[test]
