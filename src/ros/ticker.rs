@@ -297,28 +297,15 @@ pub fn run(config: Config, io: TickerIo) {
 
         // Wait for the tick: a deadline, a lockstep command, or nothing.
         let mut late_ns = 0i128;
+        // In lockstep a timeout only gives diagnostics a chance to go out.
+        let mut tick_due = true;
         if nc.lockstep {
             match io.lockstep.recv_timeout(Duration::from_millis(20)) {
                 Ok(c) => {
                     command = c;
                     last_command_time = Some(sim.state().time);
                 }
-                Err(RecvTimeoutError::Timeout) => {
-                    let h = Health {
-                        overruns,
-                        watchdog,
-                        commanded: last_command_time.is_some(),
-                        status,
-                        message: &message,
-                        dropped,
-                    };
-                    if let Some(d) = period.report(sim.state(), h) {
-                        if !send(Output::Diag(Box::new(d)), &mut dropped) {
-                            return;
-                        }
-                    }
-                    continue;
-                }
+                Err(RecvTimeoutError::Timeout) => tick_due = false,
                 Err(RecvTimeoutError::Disconnected) => return,
             }
         } else {
@@ -334,9 +321,11 @@ pub fn run(config: Config, io: TickerIo) {
                 last_command_time = Some(sim.state().time);
             }
         }
-        period.lateness_us.push(late_ns as f64 * 1e-3);
+        if tick_due {
+            period.lateness_us.push(late_ns as f64 * 1e-3);
+        }
 
-        if status == Status::Running {
+        if tick_due && status == Status::Running {
             // Watchdog on simulated time.
             let now = sim.state().time;
             watchdog =
