@@ -15,6 +15,7 @@ fn f(v: &serde_json::Value) -> f64 {
 /// seen by rclpy; the custom message decoded with the generated type.
 #[test]
 fn rclpy_sees_topics_services_and_parameters() {
+    let _slot = realtime_slot();
     let mut node = start_node(31, &[]);
     let out = run_peer(31, "observe.py", &["0.25"], Duration::from_secs(40));
     let (code, took) = node.stop(libc::SIGINT, Duration::from_secs(3));
@@ -138,37 +139,100 @@ fn rclpy_sees_topics_services_and_parameters() {
 /// The HIL use: a PI speed controller in rclpy closes the loop through DDS
 /// in real time (config/hil.yaml: torque from commands only). The crank
 /// must settle within 2 % of 5 rad/s (checked over the last 2 s of a 7 s
-/// run), and the midspan deflection must stay finite and of the size beam
-/// theory gives at that speed: the rod's transverse inertial load is about
-/// ρA·rφ̇² at A falling to ~0 at B, whose quasi-static midspan deflection is
-/// 5 q₀ l⁴ / (768 EI) = 0.72 µm at 5 rad/s; the start-up ringing of the
-/// first mode (ζ = 6.7e-4) adds to it, so the bound is a factor 0.2 to 10.
+/// run).
+///
+/// The midspan deflection the controller sees is checked against beam
+/// theory. The rod's rigid-body transverse acceleration is linear along
+/// it, from a_A·n at A to a_B·n at B (a_B·n = a_A·n + l ψ̈, with ψ̈ from
+/// the slider staying on its guide), so its quasi-static midspan
+/// deflection relative to the chord is the simply supported beam's under
+/// a linear load: w = −5 ρA l⁴ (a_A·n + a_B·n) / (768 EI). On top of it
+/// rings the first mode (238 Hz, ζ = 6.7e-4), which the controller's
+/// torque steps keep exciting by an amount that depends on the timing of
+/// this machine. Two boxcar averages over 5 and 6 periods of that mode
+/// take it out of both the published deflection and the prediction; what
+/// they leave varies at the crank's 0.8 Hz and its harmonics, well below
+/// the mode, where the response is quasi-static to 1e-4. The two agree
+/// to 0.7–1.4 % of the peak here; the bound of 5 % leaves room for the
+/// ringing's residue after the averages, which grows with how hard this
+/// machine's timing makes the controller's torque ring the mode.
 #[test]
 fn pi_controller_holds_the_speed_through_dds() {
+    let _slot = realtime_slot();
     let cfg = repo().join("config/hil.yaml");
     let mut node = start_node(32, &["node", "--config", cfg.to_str().unwrap()]);
     let out = run_peer(32, "pi_speed.py", &["5.0", "7.0"], Duration::from_secs(40));
     let (code, _) = node.stop(libc::SIGINT, Duration::from_secs(3));
     assert_eq!(code, Some(0), "{}", node.stderr());
-    eprintln!("PI loop: {out}");
     let (lo, hi) = (f(&out["last_speeds_min"]), f(&out["last_speeds_max"]));
     assert!(
         out["last_count"].as_u64().unwrap() > 500,
-        "the loop ran: {out}"
+        "the loop ran: {}",
+        out["last_count"]
     );
     assert!(
         lo > 5.0 * 0.98 && hi < 5.0 * 1.02,
         "speed band {lo} .. {hi} rad/s"
     );
     assert!(out["defl_finite"].as_bool().unwrap());
+
     let c =
         flexcrank::Config::from_yaml(&std::fs::read_to_string(&cfg).unwrap(), "flexcrank").unwrap();
-    let q0 = c.rod.density * c.rod.area * c.crank.length * 25.0;
-    let estimate =
-        5.0 * q0 * c.rod.length.powi(4) / (768.0 * c.rod.youngs_modulus * c.rod.second_moment);
-    let peak = f(&out["defl_max_abs"]);
-    assert!(
-        peak > 0.2 * estimate && peak < 10.0 * estimate,
-        "peak {peak} m vs estimate {estimate} m"
+    let (r, l) = (c.crank.length, c.rod.length);
+    let gain = -5.0 * c.rod.density * c.rod.area * l.powi(4)
+        / (768.0 * c.rod.youngs_modulus * c.rod.second_moment);
+    let mut t = Vec::new();
+    let mut measured = Vec::new();
+    let mut predicted = Vec::new();
+    for s in out["states"].as_array().unwrap() {
+        let v: Vec<f64> = s.as_array().unwrap().iter().map(f).collect();
+        let (phi, dphi, ddphi, psi, dpsi) = (v[2], v[3], v[4], v[5], v[6]);
+        let a_a = [
+            -r * ddphi * phi.sin() - r * dphi * dphi * phi.cos(),
+            r * ddphi * phi.cos() - r * dphi * dphi * phi.sin(),
+        ];
+        let n = [-psi.sin(), psi.cos()];
+        let ddpsi = (l * dpsi * dpsi * psi.sin() - a_a[1]) / (l * psi.cos());
+        let an_a = a_a[0] * n[0] + a_a[1] * n[1];
+        let an_b = an_a + l * ddpsi;
+        t.push(v[0]);
+        measured.push(v[1]);
+        predicted.push(gain * (an_a + an_b));
+    }
+    assert!(t.len() > 2000, "{} states in the last 2.5 s", t.len());
+    let f1 = 237.8;
+    let smooth = |x: &[f64]| boxcar(&t, &boxcar(&t, x, 5.0 / f1), 6.0 / f1);
+    let (m, p) = (smooth(&measured), smooth(&predicted));
+    let t_from = t[t.len() - 1] - 2.0;
+    let (mut err, mut scale, mut raw) = (0.0f64, 0.0f64, 0.0f64);
+    for i in (0..t.len()).filter(|&i| t[i] >= t_from) {
+        err = err.max((m[i] - p[i]).abs());
+        scale = scale.max(p[i].abs());
+        raw = raw.max(measured[i].abs());
+    }
+    eprintln!(
+        "PI loop: speed {lo:.3} .. {hi:.3} rad/s; peak |mid_defl| {raw:.3e} m; smoothed: quasi-static peak {scale:.3e} m, \
+         largest difference {err:.3e} m"
     );
+    assert!(scale > 1e-7, "the centripetal load alone gives ~0.7 µm");
+    assert!(
+        err < 0.05 * scale,
+        "smoothed midspan deflection differs from beam theory by {err:.3e} m (peak {scale:.3e} m)"
+    );
+}
+
+/// Mean of `x` over the trailing window `[t_i - w, t_i]` at each sample
+/// (samples may be missing: the subscriber is not guaranteed every one).
+fn boxcar(t: &[f64], x: &[f64], w: f64) -> Vec<f64> {
+    let mut out = Vec::with_capacity(x.len());
+    let (mut start, mut sum) = (0, 0.0);
+    for i in 0..x.len() {
+        sum += x[i];
+        while t[i] - t[start] > w {
+            sum -= x[start];
+            start += 1;
+        }
+        out.push(sum / (i + 1 - start) as f64);
+    }
+    out
 }

@@ -8,6 +8,16 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+/// Held by a test that closes a real-time loop with a Python peer for its
+/// whole run: on two cores, two such loops plus their nodes compete for
+/// the CPU, and a controller that is starved of it goes unstable (a PI
+/// loop with a 250 rad/s crossover loses its phase margin to ~6 ms of
+/// delay), which says nothing about the node.
+pub fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
+    static SLOT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    SLOT.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// Panics unless this process runs in the test namespace: DDS traffic must
 /// never reach the machine's external interface.
 pub fn require_isolation() {
@@ -119,6 +129,16 @@ pub fn run_peer(domain: u16, script: &str, args: &[&str], limit: Duration) -> se
         .stderr(Stdio::piped())
         .spawn()
         .expect("start the python peer");
+    // Drain both pipes while the peer runs: a large report must not block it.
+    let drain = |mut pipe: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut text = String::new();
+            let _ = pipe.read_to_string(&mut text);
+            text
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().unwrap()));
+    let err = drain(Box::new(child.stderr.take().unwrap()));
     let t0 = Instant::now();
     let status = loop {
         if let Some(st) = child.try_wait().unwrap() {
@@ -126,24 +146,12 @@ pub fn run_peer(domain: u16, script: &str, args: &[&str], limit: Duration) -> se
         }
         if t0.elapsed() > limit {
             let _ = child.kill();
+            let _ = child.wait();
             break None;
         }
         std::thread::sleep(Duration::from_millis(20));
     };
-    let mut out = String::new();
-    let mut err = String::new();
-    child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut out)
-        .unwrap();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
+    let (out, err) = (out.join().unwrap(), err.join().unwrap());
     let output_ok = status.map(|s| s.success()).unwrap_or(false);
     assert!(
         output_ok,
