@@ -56,13 +56,32 @@ fn start(domain: u16, extra: &[&str]) -> Child {
         .expect("start the node (build it first: cargo build --release)")
 }
 
-fn cpu_ticks(pid: u32) -> u64 {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+fn cpu_ticks_of(stat: &str) -> u64 {
+    let s = std::fs::read_to_string(stat).unwrap_or_default();
     let after = s.rsplit(')').next().unwrap_or("");
     let f: Vec<&str> = after.split_whitespace().collect();
     // utime and stime are fields 14 and 15 (1-based), 12 and 13 after the name.
     f.get(11).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0)
         + f.get(12).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0)
+}
+
+/// CPU ticks per thread name (threads of one name summed).
+fn thread_ticks(pid: u32) -> std::collections::BTreeMap<String, u64> {
+    let mut out = std::collections::BTreeMap::new();
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return out;
+    };
+    for t in tasks.flatten() {
+        let name = std::fs::read_to_string(t.path().join("comm")).unwrap_or_default();
+        let tid: u32 = t.file_name().to_string_lossy().parse().unwrap_or(0);
+        let ticks = cpu_ticks_of(&format!("/proc/{pid}/task/{tid}/stat"));
+        *out.entry(name.trim().to_string()).or_insert(0) += ticks;
+    }
+    out
+}
+
+fn cpu_ticks(pid: u32) -> u64 {
+    cpu_ticks_of(&format!("/proc/{pid}/stat"))
 }
 
 fn pct(v: &mut [f64], p: f64) -> f64 {
@@ -147,6 +166,7 @@ async fn main() {
         .expect("discovery");
     tokio::time::sleep(Duration::from_millis(500)).await;
     let (cpu0, t_cpu0) = (cpu_ticks(child.id()), Instant::now());
+    let threads0 = thread_ticks(child.id());
     let rows = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
     let diag_task = {
         let diag = p.diag;
@@ -189,8 +209,17 @@ async fn main() {
         pending.push_back((v, Instant::now()));
     }
     let cpu1 = cpu_ticks(child.id());
+    let threads1 = thread_ticks(child.id());
     let hz = 100.0; // USER_HZ on Linux
     let cpu = (cpu1 - cpu0) as f64 / hz / t_cpu0.elapsed().as_secs_f64() * 100.0;
+    let per_thread: Vec<String> = threads1
+        .iter()
+        .map(|(name, t1)| {
+            let t0 = threads0.get(name).copied().unwrap_or(0);
+            let p = t1.saturating_sub(t0) as f64 / hz / t_cpu0.elapsed().as_secs_f64() * 100.0;
+            format!("{name} {p:.1}")
+        })
+        .collect();
     // SAFETY: kill(2) on our child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let _ = child.wait();
@@ -224,6 +253,7 @@ async fn main() {
         latencies.len()
     );
     println!("  node CPU: {cpu:.1} % of one core");
+    println!("  per thread, % of one core: {}", per_thread.join(", "));
 
     // 2. Lockstep.
     let mut child = start(72, &["-p", "node.lockstep:=true"]);

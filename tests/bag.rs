@@ -9,7 +9,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::*;
-use flexcrank::ros::msgs::{Float64, MechanismState};
+use flexcrank::ros::msgs::{DiagnosticArray, DiagnosticStatus, Float64, MechanismState};
 use flexcrank::ros::node::{best_effort, reliable};
 
 /// The readers' JSON (tests/peers/read_bag.py).
@@ -247,6 +247,149 @@ async fn killed_recording_is_recovered() {
     // ~3 s of 1 kHz states ran; at most the last second is lost.
     assert!(n >= 1500, "{n} states kept: {r}");
     assert_eq!(r["mcap"]["counts"]["/mechanism_state"].as_u64().unwrap(), n);
+    let o = replay(&bag, &[]);
+    assert!(
+        o.status.success(),
+        "replay: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// A disk that fills up mid-recording: recording stops with the OS's
+/// reason on /diagnostics (ERROR) and in the log, the node keeps running
+/// and stops cleanly, and the bag, recovered once there is space, holds
+/// what was flushed before the disk filled and replays bit for bit.
+///
+/// The disk is a 1 MiB tmpfs mounted in a private mount namespace of the
+/// node alone (`unshare --mount`; in tests/run's user namespace no other
+/// privilege is needed), over a directory of the test's own.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn full_disk_stops_the_recording_not_the_node() {
+    require_isolation();
+    let dir = tempfile::tempdir().unwrap();
+    let (disk, out) = (dir.path().join("disk"), dir.path().join("out"));
+    std::fs::create_dir(&disk).unwrap();
+    std::fs::create_dir(&out).unwrap();
+    let stderr_path = dir.path().join("node.stderr");
+    // The wrapper mounts the small disk, runs the node (its pid written for
+    // the test's signals), then copies what the node left to `out`.
+    let script = r#"mount -t tmpfs -o size=1m flexcrank-full "$1" || exit 3
+"$2" node --record "$1/bag" &
+echo $! > "$3/pid"
+wait $!
+rc=$?
+cp -r "$1/bag" "$3/bag"
+exit $rc"#;
+    let mut wrapper = Command::new("unshare")
+        .args([
+            "--mount",
+            "--propagation",
+            "private",
+            "sh",
+            "-c",
+            script,
+            "sh",
+        ])
+        .arg(&disk)
+        .arg(env!("CARGO_BIN_EXE_flexcrank"))
+        .arg(&out)
+        .env("ROS_DOMAIN_ID", "53")
+        .env_remove("RUST_LOG")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&stderr_path).unwrap())
+        .spawn()
+        .expect("unshare");
+    let stderr = || std::fs::read_to_string(&stderr_path).unwrap_or_default();
+    let t0 = Instant::now();
+    let pid: i32 = loop {
+        if let Some(p) = std::fs::read_to_string(out.join("pid"))
+            .ok()
+            .and_then(|t| t.trim().parse().ok())
+        {
+            break p;
+        }
+        if let Some(st) = wrapper.try_wait().unwrap() {
+            panic!("the wrapper ended ({st}): {}", stderr());
+        }
+        assert!(t0.elapsed() < Duration::from_secs(10), "no node started");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+
+    let mut peer = RustPeer::new(53, "full_disk_peer");
+    let diag = peer.subscription::<DiagnosticArray>(
+        "/diagnostics",
+        "diagnostic_msgs",
+        "DiagnosticArray",
+        reliable(10),
+    );
+    let ms = peer.subscription::<MechanismState>(
+        "/mechanism_state",
+        "flexcrank_msgs",
+        "MechanismState",
+        reliable(10),
+    );
+    let failed = next_where(&diag, Duration::from_secs(20), |d| {
+        d.status[0].level == DiagnosticStatus::ERROR
+    })
+    .await;
+    let Some(failed) = failed else {
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+        let _ = wrapper.wait();
+        panic!("no ERROR on /diagnostics; node log:\n{}", stderr());
+    };
+    let status = diag_value(&failed, "bag_status");
+    assert!(status.contains("No space left on device"), "{status}");
+    assert!(failed.status[0].message.contains("record"), "{failed:?}");
+    // The simulation goes on after the failure.
+    let a = next_where(&ms, Duration::from_secs(2), |_| true).await;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let b = next_where(&ms, Duration::from_secs(2), |_| true).await;
+    let (a, b) = (a.expect("states after the failure"), b.expect("states"));
+    assert!(b.step > a.step + 10_000, "{} then {}", a.step, b.step);
+    peer.close().await;
+
+    let t_stop = Instant::now();
+    unsafe { libc::kill(pid, libc::SIGINT) };
+    let code = loop {
+        if let Some(st) = wrapper.try_wait().unwrap() {
+            break st.code();
+        }
+        if t_stop.elapsed() > Duration::from_secs(5) {
+            unsafe { libc::kill(pid, libc::SIGKILL) };
+            let _ = wrapper.wait();
+            panic!("the node did not stop: {}", stderr());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let err = stderr();
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("recording stopped") && err.contains("No space left on device"),
+        "{err}"
+    );
+    assert!(
+        err.contains("bag recover"),
+        "the log says what to do: {err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+
+    // With space again (the copy in `out`), the bag is rebuilt and holds
+    // whole seconds of states (flushed once a second) that replay exactly.
+    let bag = out.join("bag");
+    assert!(
+        !bag.join("metadata.yaml").exists(),
+        "not finished on a full disk"
+    );
+    let o = flexcrank(&["bag", "recover", bag.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let contents = flexcrank::bag::read(&bag, false).unwrap();
+    let states = contents
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/mechanism_state")
+        .count();
+    eprintln!("full disk: {states} states kept; {status}");
+    assert!(states >= 500, "{states} states kept");
     let o = replay(&bag, &[]);
     assert!(
         o.status.success(),

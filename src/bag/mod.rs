@@ -23,6 +23,26 @@ pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 /// Name of the MCAP metadata record holding the config that produced a bag.
 pub const CONFIG_RECORD: &str = "flexcrank";
 
+/// The MCAP library's error, with the OS error under an I/O failure.
+fn mcap_reason(e: &mcap::McapError) -> String {
+    match e {
+        mcap::McapError::Io(io) => format!("I/O error: {io}"),
+        other => chain(other),
+    }
+}
+
+/// An error and the errors under it, joined by ": ".
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut under = e.source();
+    while let Some(u) = under {
+        text.push_str(": ");
+        text.push_str(&u.to_string());
+        under = u.source();
+    }
+    text
+}
+
 /// What can go wrong with a bag.
 #[derive(Debug, thiserror::Error)]
 pub enum BagError {
@@ -41,8 +61,9 @@ pub enum BagError {
         /// The OS error.
         source: std::io::Error,
     },
-    /// The MCAP library refused.
-    #[error("MCAP {path}: {source}")]
+    /// The MCAP library refused (with the OS error under it, if any:
+    /// "No space left on device" rather than a bare "I/O error").
+    #[error("{path}: {}", mcap_reason(source))]
     Mcap {
         /// The file.
         path: PathBuf,

@@ -143,8 +143,7 @@ pub fn make_context(domain_id: u16, localhost_only: bool) -> Result<Context, Nod
 pub fn run(settings: NodeSettings) -> Result<(), NodeError> {
     let rt = create(
         "tokio runtime",
-        tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
+        tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .thread_name("flexcrank-dds")
             .build(),

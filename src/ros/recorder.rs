@@ -5,9 +5,10 @@
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, SyncSender, TryRecvError, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 use crate::bag::{cdr, BagError, BagWriter, TopicInfo};
 
@@ -34,6 +35,9 @@ pub struct RecordStatus {
 }
 
 type Sample = (usize, u64, u64, Vec<u8>);
+
+/// How often the writer thread drains the queue.
+const POLL: Duration = Duration::from_millis(10);
 
 /// The recording side the node's tasks use.
 #[derive(Clone)]
@@ -79,17 +83,44 @@ impl Recorder {
             .name("flexcrank-bag".into())
             .spawn(move || {
                 let mut failed = false;
-                for (topic, log, publish, data) in rx {
-                    if failed {
-                        continue;
-                    }
-                    if let Err(e) = w.write(topic, log, publish, &data) {
-                        log::error!("recording stopped: {e}");
-                        if let Ok(mut f) = st.failed.lock() {
-                            *f = Some(e.to_string());
+                // Polled, not woken: a sender only wakes a receiver that
+                // is blocked in recv, and those wake-ups (4 000 a second,
+                // a futex call on the node's side each) cost more than the
+                // writing. Draining every 10 ms needs a queue of 40 samples.
+                'run: loop {
+                    loop {
+                        match rx.try_recv() {
+                            Ok((topic, log, publish, data)) => {
+                                if failed {
+                                    continue;
+                                }
+                                if let Err(e) = w.write(topic, log, publish, &data) {
+                                    log::error!("recording stopped: {e}");
+                                    if let Ok(mut f) = st.failed.lock() {
+                                        *f = Some(e.to_string());
+                                    }
+                                    failed = true;
+                                }
+                            }
+                            Err(TryRecvError::Empty) => break,
+                            Err(TryRecvError::Disconnected) => break 'run,
                         }
-                        failed = true;
                     }
+                    std::thread::sleep(POLL);
+                }
+                if failed {
+                    // The file ends at the last complete flush (or inside a
+                    // chunk the disk refused); finishing it would only fail
+                    // again. Dropping the writer leaves it as it is.
+                    drop(w);
+                    log::error!(
+                        "bag {} left unfinished after the disk error; it holds what was \
+                         flushed before it: `flexcrank bag recover {}` rebuilds it once \
+                         there is space",
+                        dir.display(),
+                        dir.display()
+                    );
+                    return;
                 }
                 let counts = w.counts();
                 match w.finish() {
