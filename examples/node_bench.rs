@@ -121,12 +121,19 @@ fn peer(ctx: &ros2_client::Context) -> Peer {
         .unwrap()
     };
     let tc = topic(&node, "/torque_command", "std_msgs", "Float64");
-    let tm = topic(
-        &node,
-        "/mechanism_state",
-        "flexcrank_msgs",
-        "MechanismState",
-    );
+    // BENCH_BEST_EFFORT=1: the controller reads mechanism_state best
+    // effort (no ACKNACK per sample back to the node).
+    let tm = node
+        .create_topic(
+            &Name::parse("/mechanism_state").unwrap(),
+            MessageTypeName::new("flexcrank_msgs", "MechanismState"),
+            &if std::env::var_os("BENCH_BEST_EFFORT").is_some() {
+                flexcrank::ros::node::best_effort(10)
+            } else {
+                reliable(10)
+            },
+        )
+        .unwrap();
     let td = topic(&node, "/diagnostics", "diagnostic_msgs", "DiagnosticArray");
     Peer {
         cmd: node.create_publisher(&tc, None).unwrap(),

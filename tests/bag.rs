@@ -9,8 +9,8 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::*;
-use flexcrank::ros::msgs::{DiagnosticArray, DiagnosticStatus, Float64, MechanismState};
-use flexcrank::ros::node::{best_effort, reliable};
+use flexcrank::ros::msgs::{DiagnosticStatus, Float64, MechanismState};
+use flexcrank::ros::node::best_effort;
 
 /// The readers' JSON (tests/peers/read_bag.py).
 fn read_with_python(bag: &Path) -> serde_json::Value {
@@ -27,24 +27,26 @@ fn read_with_python(bag: &Path) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
+/// `flexcrank bag recover`, which must succeed.
+fn recover(bag: &Path) {
+    let o = flexcrank(&["bag", "recover", bag.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// `flexcrank replay` of the bag with its own config must find no divergence.
+fn assert_replays_identically(bag: &Path) {
+    let o = replay(bag, &[]);
+    assert!(
+        o.status.success(),
+        "replay: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
 fn replay(bag: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["replay", bag.to_str().unwrap()];
     args.extend_from_slice(extra);
     flexcrank(&args)
-}
-
-fn csv_column(path: &Path, name: &str) -> Vec<f64> {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let idx = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .position(|h| h == name)
-        .unwrap();
-    lines
-        .map(|l| l.split(',').nth(idx).unwrap().parse().unwrap())
-        .collect()
 }
 
 #[test]
@@ -144,22 +146,9 @@ async fn node_recording_matches_what_was_sent_and_replays() {
         ],
     );
     let mut peer = RustPeer::new(51, "rec_peer");
-    let cmd = peer.publisher::<Float64>("/torque_command", "std_msgs", "Float64", best_effort(10));
-    let ms = peer.subscription::<MechanismState>(
-        "/mechanism_state",
-        "flexcrank_msgs",
-        "MechanismState",
-        reliable(10),
-    );
-    tokio::time::timeout(
-        Duration::from_secs(10),
-        cmd.wait_for_subscription(&peer.node),
-    )
-    .await
-    .expect("discovery");
-    tokio::time::timeout(Duration::from_secs(10), ms.wait_for_publisher(&peer.node))
-        .await
-        .expect("discovery");
+    let cmd = peer.commands("/torque_command", best_effort(10));
+    let ms = peer.states("/mechanism_state");
+    peer.wait_matched(Some(&cmd), Some(&ms)).await;
     let mut received = std::collections::BTreeMap::new();
     let t0 = Instant::now();
     let mut i = 0u32;
@@ -218,12 +207,7 @@ async fn node_recording_matches_what_was_sent_and_replays() {
         }
     }
     assert!(matched > 100, "matched {matched} states");
-    let o = replay(&bag, &[]);
-    assert!(
-        o.status.success(),
-        "replay: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert_replays_identically(&bag);
 }
 
 /// SIGKILL mid-recording, then `bag recover`: a readable bag with at least
@@ -240,19 +224,13 @@ async fn killed_recording_is_recovered() {
         !bag.join("metadata.yaml").exists(),
         "no clean finish after SIGKILL"
     );
-    let o = flexcrank(&["bag", "recover", bag.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    recover(&bag);
     let r = read_with_python(&bag);
     let n = r["rosbags"]["counts"]["/mechanism_state"].as_u64().unwrap();
     // ~3 s of 1 kHz states ran; at most the last second is lost.
     assert!(n >= 1500, "{n} states kept: {r}");
     assert_eq!(r["mcap"]["counts"]["/mechanism_state"].as_u64().unwrap(), n);
-    let o = replay(&bag, &[]);
-    assert!(
-        o.status.success(),
-        "replay: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert_replays_identically(&bag);
 }
 
 /// A disk that fills up mid-recording: recording stops with the OS's
@@ -316,18 +294,8 @@ exit $rc"#;
     };
 
     let mut peer = RustPeer::new(53, "full_disk_peer");
-    let diag = peer.subscription::<DiagnosticArray>(
-        "/diagnostics",
-        "diagnostic_msgs",
-        "DiagnosticArray",
-        reliable(10),
-    );
-    let ms = peer.subscription::<MechanismState>(
-        "/mechanism_state",
-        "flexcrank_msgs",
-        "MechanismState",
-        reliable(10),
-    );
+    let diag = peer.diagnostics();
+    let ms = peer.states("/mechanism_state");
     let failed = next_where(&diag, Duration::from_secs(20), |d| {
         d.status[0].level == DiagnosticStatus::ERROR
     })
@@ -380,8 +348,7 @@ exit $rc"#;
         !bag.join("metadata.yaml").exists(),
         "not finished on a full disk"
     );
-    let o = flexcrank(&["bag", "recover", bag.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    recover(&bag);
     let contents = flexcrank::bag::read(&bag, false).unwrap();
     let states = contents
         .messages
@@ -390,12 +357,7 @@ exit $rc"#;
         .count();
     eprintln!("full disk: {states} states kept; {status}");
     assert!(states >= 500, "{states} states kept");
-    let o = replay(&bag, &[]);
-    assert!(
-        o.status.success(),
-        "replay: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert_replays_identically(&bag);
 }
 
 #[test]

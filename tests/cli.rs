@@ -1,16 +1,12 @@
 //! The command-line interface, run as a user would run it.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
+use common::flexcrank;
 use flexcrank::{Config, Simulator};
-
-fn flexcrank(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flexcrank"))
-        .args(args)
-        .output()
-        .expect("run flexcrank")
-}
 
 fn preset(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use flexcrank::ros::msgs::{
-    DiagnosticArray, DiagnosticStatus, Float64, MechanismState, TriggerRequest, TriggerResponse,
+    DiagnosticStatus, Float64, MechanismState, TriggerRequest, TriggerResponse,
 };
 use flexcrank::ros::node::{best_effort, reliable};
 use ros2_client::{Name, ServiceMapping, ServiceTypeName};
@@ -33,22 +33,9 @@ async fn lockstep_advances_one_period_per_command() {
         ],
     );
     let mut peer = RustPeer::new(41, "lockstep_peer");
-    let cmd = peer.publisher::<Float64>("/torque_command", "std_msgs", "Float64", reliable(10));
-    let ms = peer.subscription::<MechanismState>(
-        "/mechanism_state",
-        "flexcrank_msgs",
-        "MechanismState",
-        reliable(10),
-    );
-    tokio::time::timeout(
-        Duration::from_secs(10),
-        cmd.wait_for_subscription(&peer.node),
-    )
-    .await
-    .expect("node subscribes");
-    tokio::time::timeout(Duration::from_secs(10), ms.wait_for_publisher(&peer.node))
-        .await
-        .expect("node publishes");
+    let cmd = peer.commands("/torque_command", reliable(10));
+    let ms = peer.states("/mechanism_state");
+    peer.wait_matched(Some(&cmd), Some(&ms)).await;
     // Discovery is symmetric but not simultaneous: repeat the first command until a state comes.
     let mut first = None;
     for _ in 0..50 {
@@ -118,28 +105,10 @@ async fn bad_commands_saturation_watchdog_and_trip() {
         ],
     );
     let mut peer = RustPeer::new(42, "fault_peer");
-    let cmd = peer.publisher::<Float64>("/torque_command", "std_msgs", "Float64", best_effort(10));
-    let ms = peer.subscription::<MechanismState>(
-        "/mechanism_state",
-        "flexcrank_msgs",
-        "MechanismState",
-        reliable(10),
-    );
-    let diag = peer.subscription::<DiagnosticArray>(
-        "/diagnostics",
-        "diagnostic_msgs",
-        "DiagnosticArray",
-        reliable(10),
-    );
-    tokio::time::timeout(
-        Duration::from_secs(10),
-        cmd.wait_for_subscription(&peer.node),
-    )
-    .await
-    .expect("node subscribes");
-    tokio::time::timeout(Duration::from_secs(10), ms.wait_for_publisher(&peer.node))
-        .await
-        .expect("node publishes");
+    let cmd = peer.commands("/torque_command", best_effort(10));
+    let ms = peer.states("/mechanism_state");
+    let diag = peer.diagnostics();
+    peer.wait_matched(Some(&cmd), Some(&ms)).await;
 
     // Before any command: watchdog, command torque 0, WARN (HIL config).
     let d = next_where(&diag, Duration::from_secs(4), |_| true)
@@ -287,19 +256,9 @@ async fn bad_commands_saturation_watchdog_and_trip() {
 async fn command_flood_neither_slows_ticks_nor_grows_memory() {
     let mut node = start_node(43, &[]);
     let mut peer = RustPeer::new(43, "flood_peer");
-    let cmd = peer.publisher::<Float64>("/torque_command", "std_msgs", "Float64", best_effort(10));
-    let diag = peer.subscription::<DiagnosticArray>(
-        "/diagnostics",
-        "diagnostic_msgs",
-        "DiagnosticArray",
-        reliable(10),
-    );
-    tokio::time::timeout(
-        Duration::from_secs(10),
-        cmd.wait_for_subscription(&peer.node),
-    )
-    .await
-    .expect("node subscribes");
+    let cmd = peer.commands("/torque_command", best_effort(10));
+    let diag = peer.diagnostics();
+    peer.wait_matched(Some(&cmd), None).await;
     next_where(&diag, Duration::from_secs(4), |_| true)
         .await
         .expect("diagnostics");
@@ -368,22 +327,9 @@ async fn namespace_node_name_and_remapping() {
         &[("ROS_LOCALHOST_ONLY", "1")],
     );
     let mut peer = RustPeer::new(44, "remap_peer");
-    let cmd = peer.publisher::<Float64>("/ctl/tau", "std_msgs", "Float64", reliable(10));
-    let ms = peer.subscription::<MechanismState>(
-        "/lab/mechanism_state",
-        "flexcrank_msgs",
-        "MechanismState",
-        reliable(10),
-    );
-    tokio::time::timeout(
-        Duration::from_secs(10),
-        cmd.wait_for_subscription(&peer.node),
-    )
-    .await
-    .expect("remapped command topic");
-    tokio::time::timeout(Duration::from_secs(10), ms.wait_for_publisher(&peer.node))
-        .await
-        .expect("namespaced state topic");
+    let cmd = peer.commands("/ctl/tau", reliable(10));
+    let ms = peer.states("/lab/mechanism_state");
+    peer.wait_matched(Some(&cmd), Some(&ms)).await;
     let t = Instant::now();
     let mut seen = None;
     while t.elapsed() < Duration::from_secs(5) && seen.is_none() {

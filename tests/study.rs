@@ -1,13 +1,15 @@
 //! `flexcrank paper` and `flexcrank tolerance`, run as a user runs them.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
+use std::path::Path;
+use std::process::Output;
+
+use common::csv_column as column;
+
+/// Runs flexcrank and insists that it succeeds.
 fn flexcrank(args: &[&str]) -> Output {
-    let o = Command::new(env!("CARGO_BIN_EXE_flexcrank"))
-        .args(args)
-        .output()
-        .expect("run flexcrank");
+    let o = common::flexcrank(args);
     assert!(
         o.status.success(),
         "{args:?}: {}",
@@ -44,21 +46,6 @@ fn svg_size(path: &Path) -> (u32, u32) {
     };
     assert!(text.trim_end().ends_with("</svg>"), "SVG is complete");
     (attr("width"), attr("height"))
-}
-
-/// Column `name` of a CSV file.
-fn column(path: &Path, name: &str) -> Vec<f64> {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let idx = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .position(|h| h == name)
-        .unwrap();
-    lines
-        .map(|l| l.split(',').nth(idx).unwrap().parse().unwrap())
-        .collect()
 }
 
 #[test]

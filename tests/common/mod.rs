@@ -8,6 +8,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
+use flexcrank::ros::node::reliable;
+use ros2_client::QosProfile;
+
 /// Held by a test that closes a real-time loop with a Python peer for its
 /// whole run: on two cores, two such loops plus their nodes compete for
 /// the CPU, and a controller that is starved of it goes unstable (a PI
@@ -165,6 +169,19 @@ pub fn run_peer(domain: u16, script: &str, args: &[&str], limit: Duration) -> se
     serde_json::from_str(line).unwrap()
 }
 
+/// Column `name` of a CSV file with a header line.
+pub fn csv_column(path: &Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let idx = (header.split(','))
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("{} has no column {name}: {header}", path.display()));
+    lines
+        .map(|l| l.split(',').nth(idx).unwrap().parse().unwrap())
+        .collect()
+}
+
 /// Runs the flexcrank binary to completion.
 pub fn flexcrank(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_flexcrank"))
@@ -206,15 +223,11 @@ impl RustPeer {
         topic: &str,
         pkg: &str,
         ty: &str,
-        qos: ros2_client::QosProfile,
+        qos: QosProfile,
     ) -> ros2_client::Publisher<M> {
-        let t = self
-            .node
-            .create_topic(
-                &ros2_client::Name::parse(topic).unwrap(),
-                ros2_client::MessageTypeName::new(pkg, ty),
-                &qos,
-            )
+        let name = ros2_client::Name::parse(topic).unwrap();
+        let t = (self.node)
+            .create_topic(&name, ros2_client::MessageTypeName::new(pkg, ty), &qos)
             .unwrap();
         self.node.create_publisher(&t, None).unwrap()
     }
@@ -224,17 +237,53 @@ impl RustPeer {
         topic: &str,
         pkg: &str,
         ty: &str,
-        qos: ros2_client::QosProfile,
+        qos: QosProfile,
     ) -> ros2_client::Subscription<M> {
-        let t = self
-            .node
-            .create_topic(
-                &ros2_client::Name::parse(topic).unwrap(),
-                ros2_client::MessageTypeName::new(pkg, ty),
-                &qos,
-            )
+        let name = ros2_client::Name::parse(topic).unwrap();
+        let t = (self.node)
+            .create_topic(&name, ros2_client::MessageTypeName::new(pkg, ty), &qos)
             .unwrap();
         self.node.create_subscription(&t, None).unwrap()
+    }
+
+    /// A torque command publisher (std_msgs/Float64) on `topic`.
+    pub fn commands(&mut self, topic: &str, qos: QosProfile) -> ros2_client::Publisher<Float64> {
+        self.publisher(topic, "std_msgs", "Float64", qos)
+    }
+
+    /// A reliable flexcrank_msgs/MechanismState subscription on `topic`.
+    pub fn states(&mut self, topic: &str) -> ros2_client::Subscription<MechanismState> {
+        self.subscription(topic, "flexcrank_msgs", "MechanismState", reliable(10))
+    }
+
+    /// A reliable /diagnostics subscription.
+    pub fn diagnostics(&mut self) -> ros2_client::Subscription<DiagnosticArray> {
+        self.subscription(
+            "/diagnostics",
+            "diagnostic_msgs",
+            "DiagnosticArray",
+            reliable(10),
+        )
+    }
+
+    /// Waits (10 s each) until the node subscribes to `cmd` and publishes
+    /// on `states`.
+    pub async fn wait_matched(
+        &self,
+        cmd: Option<&ros2_client::Publisher<Float64>>,
+        states: Option<&ros2_client::Subscription<MechanismState>>,
+    ) {
+        let limit = Duration::from_secs(10);
+        if let Some(c) = cmd {
+            tokio::time::timeout(limit, c.wait_for_subscription(&self.node))
+                .await
+                .expect("the node subscribes to the command topic");
+        }
+        if let Some(s) = states {
+            tokio::time::timeout(limit, s.wait_for_publisher(&self.node))
+                .await
+                .expect("the node publishes the state topic");
+        }
     }
 
     /// Drop order that keeps RustDDS quiet: node, spinner, context.
