@@ -79,6 +79,21 @@ fn simulate_bag_reads_back_in_both_readers_and_replays_identically() {
         "flexcrank_msgs/msg/MechanismState"
     );
     assert_eq!(r["mcap"]["profile"], "ros2");
+    // Each channel carries its RIHS01 type hash (checked against rosidl's
+    // in msg_layout.rs); metadata.yaml carries the same.
+    let meta = std::fs::read_to_string(bag.join("metadata.yaml")).unwrap();
+    for (topic, ty) in [
+        ("/mechanism_state", "flexcrank_msgs/msg/MechanismState"),
+        ("/joint_states", "sensor_msgs/msg/JointState"),
+        ("/clock", "rosgraph_msgs/msg/Clock"),
+    ] {
+        let hash = flexcrank::bag::schemas::type_hash(ty).unwrap();
+        assert_eq!(r["mcap"]["type_hashes"][topic], hash.as_str(), "{topic}");
+        assert!(
+            meta.contains(&format!("type_description_hash: {hash}")),
+            "{meta}"
+        );
+    }
     // Values: rosbags' decoding equals what the simulator computed (the CSV
     // rows at the same times, round-trip formatted), field by field.
     let phi = csv_column(&csv, "phi");

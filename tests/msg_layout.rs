@@ -332,3 +332,38 @@ fn mechanism_state_matches_msg_dir() {
         assert!(text.contains(&format!("uint8 {name}={value}")), "{name}");
     }
 }
+
+/// The RIHS01 type hash the bags carry (`topic_type_hash`,
+/// `type_description_hash`) against the one rosidl computed when the ROS 2
+/// packages were built: share/<pkg>/msg/<Type>.json of the Jazzy wheels,
+/// and of flexcrank_msgs as tests/setup-ros built it from msg/.
+#[test]
+fn type_hashes_equal_those_rosidl_computed() {
+    for ty in [
+        "std_msgs/msg/Float64",
+        "sensor_msgs/msg/JointState",
+        "rosgraph_msgs/msg/Clock",
+        "diagnostic_msgs/msg/DiagnosticArray",
+        "flexcrank_msgs/msg/MechanismState",
+        "flexcrank_msgs/msg/NodeDeflection",
+        "std_msgs/msg/Header",
+    ] {
+        let (pkg, name) = ty.split_once("/msg/").unwrap();
+        let path = share().join(pkg).join("msg").join(format!("{name}.json"));
+        let j: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let expected = j["type_hashes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|h| h["type_name"] == ty)
+            .unwrap()["hash_string"]
+            .as_str()
+            .unwrap()
+            .to_string();
+        assert_eq!(
+            flexcrank::bag::schemas::type_hash(ty).as_deref(),
+            Some(expected.as_str()),
+            "{ty}"
+        );
+    }
+}

@@ -1,8 +1,9 @@
 //! rosbag2 bags: a directory with `metadata.yaml` and `<name>_0.mcap`, laid
 //! out as `ros2 bag record -s mcap` does (MCAP `ros2` profile, `ros2msg`
 //! schemas with their dependency blocks, `cdr` messages with the 4-byte
-//! encapsulation header, `offered_qos_profiles` channel metadata, the
-//! `rosbag2` metadata record). Written with the `mcap` crate.
+//! encapsulation header, `offered_qos_profiles` and `topic_type_hash`
+//! channel metadata, the `rosbag2` metadata record). Written with the
+//! `mcap` crate.
 //!
 //! Durability: chunks are closed and flushed at least once a second, so a
 //! killed recorder loses at most the last second; [`recover`] rebuilds a
@@ -236,7 +237,10 @@ impl BagWriter {
                 path: path.clone(),
                 source,
             })?;
-        let meta = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml(&info))]);
+        let mut meta = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml(&info))]);
+        if let Some(hash) = schemas::type_hash(&info.ty) {
+            meta.insert("topic_type_hash".to_string(), hash);
+        }
         let channel = w
             .add_channel(schema, &info.name, "cdr", &meta)
             .map_err(|source| BagError::Mcap {
@@ -397,7 +401,10 @@ fn metadata_yaml(s: &Summary) -> String {
         for line in qos_yaml(t).lines() {
             y += &format!("          {line}\n");
         }
-        y += &format!("        type_description_hash: \"\"\n      message_count: {n}\n");
+        y += &format!(
+            "        type_description_hash: {}\n      message_count: {n}\n",
+            schemas::type_hash(&t.ty).unwrap_or_else(|| "\"\"".to_string())
+        );
     }
     y += &format!(
         "  compression_format: \"\"\n  compression_mode: \"\"\n  relative_file_paths:\n    - {}\n",

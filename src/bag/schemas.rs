@@ -76,9 +76,152 @@ pub fn definition(ty: &str) -> Option<String> {
     Some(out)
 }
 
+/// The `type_id` of a primitive in type_description_interfaces/FieldType.
+fn primitive_id(base: &str) -> Option<u8> {
+    Some(match base {
+        "int8" => 2,
+        "uint8" | "char" => 3,
+        "int16" => 4,
+        "uint16" => 5,
+        "int32" => 6,
+        "uint32" => 7,
+        "int64" => 8,
+        "uint64" => 9,
+        "float32" => 10,
+        "float64" => 11,
+        "bool" => 15,
+        "byte" => 16,
+        "string" => 17,
+        "wstring" => 18,
+        _ => return None,
+    })
+}
+
+/// `pkg/msg/Type` of a nested field type written `pkg/Type` or `Type`
+/// (then in the package of the message that uses it).
+fn qualified(base: &str, context: &str) -> String {
+    match base.split_once('/') {
+        Some((pkg, name)) => format!("{pkg}/msg/{name}"),
+        None => {
+            let pkg = context.split('/').next().unwrap_or_default();
+            format!("{pkg}/msg/{base}")
+        }
+    }
+}
+
+/// The fields of a `.msg` text (constants and comments left out) as
+/// (name, type_id, nested type), or `None` for a form not supported here
+/// (fixed arrays, bounded sequences and strings).
+fn fields(text: &str, context: &str) -> Option<Vec<(String, u8, String)>> {
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let line = line.split('#').next().unwrap_or_default().trim();
+        let mut parts = line.split_whitespace();
+        let (Some(ty), Some(name)) = (parts.next(), parts.next()) else {
+            continue;
+        };
+        if name.contains('=') || parts.next().is_some_and(|p| p.starts_with('=')) {
+            continue; // a constant
+        }
+        let (base, sequence) = match ty.strip_suffix("[]") {
+            Some(b) => (b, true),
+            None if ty.contains('[') || ty.contains("<=") => return None,
+            None => (ty, false),
+        };
+        let (id, nested) = match primitive_id(base) {
+            Some(id) => (id, String::new()),
+            None => (1, qualified(base, context)),
+        };
+        out.push((
+            name.to_string(),
+            id + if sequence { 144 } else { 0 },
+            nested,
+        ));
+    }
+    Some(out)
+}
+
+/// A string as a JSON literal (the names here are plain ASCII).
+fn json_str(s: &str) -> String {
+    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
+/// One IndividualTypeDescription as rosidl's JSON writes it for hashing.
+fn description_json(ty: &str, fields: &[(String, u8, String)]) -> String {
+    let f: Vec<String> = fields
+        .iter()
+        .map(|(name, id, nested)| {
+            format!(
+                "{{\"name\": {}, \"type\": {{\"type_id\": {id}, \"capacity\": 0, \"string_capacity\": 0, \"nested_type_name\": {}}}}}",
+                json_str(name),
+                json_str(nested)
+            )
+        })
+        .collect();
+    format!(
+        "{{\"type_name\": {}, \"fields\": [{}]}}",
+        json_str(ty),
+        f.join(", ")
+    )
+}
+
+/// The ROS 2 (Iron and later) type hash of `ty`, `RIHS01_<sha256 hex>`:
+/// the SHA-256 of its type description (own fields, then every referenced
+/// type sorted by name; default values left out) in the JSON form rosidl
+/// hashes (REP 2011). rosbag2 stores it as `topic_type_hash`.
+pub fn type_hash(ty: &str) -> Option<String> {
+    use sha2::{Digest, Sha256};
+    let (text, _) = own(ty)?;
+    let own_fields = fields(text, ty)?;
+    let mut referenced: Vec<String> = Vec::new();
+    let mut queue: Vec<String> = own_fields
+        .iter()
+        .filter(|f| !f.2.is_empty())
+        .map(|f| f.2.clone())
+        .collect();
+    while let Some(dep) = queue.pop() {
+        if referenced.contains(&dep) {
+            continue;
+        }
+        let (dtext, _) = own(&dep)?;
+        let dfields = fields(dtext, &dep)?;
+        queue.extend(
+            dfields
+                .iter()
+                .filter(|f| !f.2.is_empty())
+                .map(|f| f.2.clone()),
+        );
+        referenced.push(dep);
+    }
+    referenced.sort();
+    let refs: Option<Vec<String>> = referenced
+        .iter()
+        .map(|r| Some(description_json(r, &fields(own(r)?.0, r)?)))
+        .collect();
+    let json = format!(
+        "{{\"type_description\": {}, \"referenced_type_descriptions\": [{}]}}",
+        description_json(ty, &own_fields),
+        refs?.join(", ")
+    );
+    let digest = Sha256::digest(json.as_bytes());
+    let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
+    Some(format!("RIHS01_{hex}"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Against the hashes rosidl printed into the Jazzy packages'
+    /// share/<pkg>/msg/<Type>.json (std_msgs 5.3, sensor_msgs 5.3).
+    #[test]
+    fn type_hashes_equal_rosidl_for_standard_types() {
+        assert_eq!(
+            type_hash("std_msgs/msg/Float64").unwrap(),
+            "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a"
+        );
+        assert!(type_hash("nope/msg/X").is_none());
+    }
 
     #[test]
     fn dependency_blocks_are_complete_and_once() {

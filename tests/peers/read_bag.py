@@ -59,6 +59,8 @@ with open(mcap_file, "rb") as f:
         last[channel.topic] = decoded
     out["mcap"]["counts"] = counts
     out["mcap"]["profile"] = reader.get_header().profile
+    out["mcap"]["type_hashes"] = {c.topic: c.metadata.get("topic_type_hash")
+                                  for c in reader.get_summary().channels.values()}
     ms = last.get("/mechanism_state")
     out["mcap"]["last_mechanism_state"] = None if ms is None else {
         "step": ms.step, "crank_angle": ms.crank_angle, "mid_defl": ms.mid_defl,
