@@ -13,9 +13,28 @@ fn step(c: &mut Criterion) {
         sim.step(0.0).expect("step");
     }
     g.throughput(Throughput::Elements(1));
+    // The law's mean torque keeps accelerating the crank: start over after
+    // each simulated second (the paper's span), so that every measured
+    // step is a good one at the paper's speeds.
     g.bench_function("paper/9dof", |b| {
-        b.iter(|| black_box(sim.step(black_box(0.0)).is_ok()))
+        b.iter(|| {
+            if sim.state().time > 1.0 {
+                sim.reset().expect("reset");
+            }
+            black_box(sim.step(black_box(0.0)).expect("step").mid_defl)
+        })
     });
+    // A 1 kHz control tick: 100 steps, the output state filled once.
+    g.throughput(Throughput::Elements(100));
+    g.bench_function("paper/tick_of_100", |b| {
+        b.iter(|| {
+            if sim.state().time > 1.0 {
+                sim.reset().expect("reset");
+            }
+            black_box(sim.advance(100, black_box(0.0)).expect("tick").mid_defl)
+        })
+    });
+    g.throughput(Throughput::Elements(1));
     for n_rod in [2usize, 8, 32, 128] {
         let cfg = Config {
             n_rod,
@@ -26,7 +45,12 @@ fn step(c: &mut Criterion) {
             sim.step(0.0).expect("step");
         }
         g.bench_with_input(BenchmarkId::new("n_rod", n_rod), &n_rod, |b, _| {
-            b.iter(|| black_box(sim.step(black_box(0.0)).is_ok()))
+            b.iter(|| {
+                if sim.state().time > 1.0 {
+                    sim.reset().expect("reset");
+                }
+                black_box(sim.step(black_box(0.0)).expect("step").mid_defl)
+            })
         });
     }
     g.finish();

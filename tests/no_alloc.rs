@@ -46,7 +46,8 @@ fn step_does_not_allocate() {
         for i in 0..10_000 {
             acc += sim.step(0.01 * (i % 7) as f64).unwrap().mid_defl;
         }
-        // The error path must not allocate either.
+        // A tick's worth at once, and the error path, do not allocate either.
+        assert!(sim.advance(100, 0.02).unwrap().mid_defl.is_finite());
         assert!(sim.step(f64::NAN).is_err());
         let after = ALLOCS.load(Ordering::SeqCst);
         assert!(acc.is_finite());

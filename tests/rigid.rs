@@ -116,6 +116,33 @@ fn dot(a: &[f64; 6], b: &[f64; 6]) -> f64 {
 
 /// Same inputs, bit-identical outputs.
 #[test]
+fn advance_is_repeated_steps_bit_for_bit() {
+    let cfg = Config {
+        torque_source: TorqueSource::LawPlusCommand,
+        ..Config::paper_max_stiffness()
+    };
+    let mut one = Simulator::new(&cfg).unwrap();
+    let mut many = Simulator::new(&cfg).unwrap();
+    for tick in 0..30u32 {
+        let cmd = 0.01 * f64::from(tick % 5);
+        for _ in 0..100 {
+            one.step(cmd).unwrap();
+        }
+        let s = many.advance(100, cmd).unwrap();
+        // The whole output state, not a sample of it (PartialEq on every
+        // field; -0.0 == 0.0 aside, no rounding can hide in ==).
+        assert_eq!(s, one.state(), "tick {tick}");
+    }
+    assert_eq!(many.stats().steps, 3000);
+    // A failing step stops the run; the state is the last good one.
+    let before = many.state().clone();
+    assert!(many.advance(10, f64::NAN).is_err());
+    assert_eq!(many.state(), &before);
+    assert!(many.advance(0, 0.0).is_ok());
+    assert_eq!(many.state(), &before);
+}
+
+#[test]
 fn simulation_is_deterministic() {
     let cfg = Config {
         torque_source: TorqueSource::LawPlusCommand,

@@ -75,13 +75,12 @@ pub fn replay(bag: &BagContents, config: &Config) -> Result<ReplayReport, Replay
             sim.reset().map_err(|e| ReplayError::Sim(e.to_string()))?;
             resets += 1;
         }
-        while sim.state().step < rec.step {
-            if let Err(e) = sim.step(rec.torque_command) {
-                return Err(ReplayError::Sim(format!(
-                    "at step {}: {e}",
-                    sim.state().step
-                )));
-            }
+        let steps = rec.step - sim.state().step;
+        if let Err(e) = sim.advance(steps, rec.torque_command) {
+            return Err(ReplayError::Sim(format!(
+                "at step {}: {e}",
+                sim.state().step + 1
+            )));
         }
         states += 1;
         let s = sim.state();

@@ -333,11 +333,8 @@ pub fn run(config: Config, io: TickerIo) {
             let applied = if watchdog { 0.0 } else { command };
             let t0 = Instant::now();
             let mut fault = None;
-            for _ in 0..nc.steps_per_tick {
-                if let Err(e) = sim.step(applied) {
-                    fault = Some(format!("solver error: {e}"));
-                    break;
-                }
+            if let Err(e) = sim.advance(nc.steps_per_tick, applied) {
+                fault = Some(format!("solver error: {e}"));
             }
             let dt_solve = t0.elapsed().as_secs_f64() * 1e6;
             period.solve_sum += dt_solve;

@@ -335,19 +335,42 @@ impl Simulator {
     /// # Errors
     /// [`StepError`]; the state is then left as it was.
     pub fn step(&mut self, command: f64) -> Result<&State, StepError> {
-        match self.try_step(command) {
-            Ok(()) => {
-                self.stats.steps += 1;
-                Ok(&self.state)
-            }
-            Err(e) => {
-                self.stats.failures += 1;
-                Err(e)
-            }
-        }
+        self.advance(1, command)
     }
 
-    fn try_step(&mut self, command: f64) -> Result<(), StepError> {
+    /// Advances `steps` steps Δt with the same `command`, filling the
+    /// output [`State`] once, after the last: what a control tick needs
+    /// (the dynamics are the same as `steps` calls of [`Simulator::step`],
+    /// bit for bit; only the intermediate outputs are not computed).
+    ///
+    /// # Errors
+    /// [`StepError`] at the first step that fails; the state is then the
+    /// one after the last good step.
+    pub fn advance(&mut self, steps: u64, command: f64) -> Result<&State, StepError> {
+        let mut last = None;
+        let mut result = Ok(());
+        for _ in 0..steps {
+            match self.try_step(command) {
+                Ok(done) => {
+                    self.stats.steps += 1;
+                    last = Some(done);
+                }
+                Err(e) => {
+                    self.stats.failures += 1;
+                    result = Err(e);
+                    break;
+                }
+            }
+        }
+        if let Some((mo, cmd)) = last {
+            self.publish(&mo, cmd);
+        }
+        result.map(|()| &self.state)
+    }
+
+    /// One step of the dynamics; returns the motion reached and the
+    /// command applied, for [`Simulator::publish`].
+    fn try_step(&mut self, command: f64) -> Result<(Motion, f64), StepError> {
         if !command.is_finite() {
             return Err(StepError::NonFiniteTorque(command));
         }
@@ -379,8 +402,7 @@ impl Simulator {
         self.omega = omega;
         self.pose = mo.pose;
         self.state.step = next;
-        self.publish(&mo, cmd);
-        Ok(())
+        Ok((mo, cmd))
     }
 
     /// Fills the output state from the committed rigid and elastic state.
