@@ -130,6 +130,8 @@ pub struct BagWriter {
     start_ns: Option<u64>,
     end_ns: u64,
     last_flush: Instant,
+    /// Messages written since the last flush.
+    unflushed: bool,
     compression: Option<mcap::Compression>,
     config_yaml: String,
 }
@@ -206,6 +208,7 @@ impl BagWriter {
             start_ns: None,
             end_ns: 0,
             last_flush: Instant::now(),
+            unflushed: false,
             compression,
             config_yaml: config_yaml.to_string(),
         })
@@ -286,7 +289,17 @@ impl BagWriter {
             })?;
         self.start_ns = Some(self.start_ns.map_or(log_ns, |s| s.min(log_ns)));
         self.end_ns = self.end_ns.max(log_ns);
-        if self.last_flush.elapsed() >= Duration::from_secs(1) {
+        self.unflushed = true;
+        self.flush_if_due()
+    }
+
+    /// Flushes if messages have waited a second since the last flush (call
+    /// it when idle too, so that a quiet stretch does not hold them back).
+    ///
+    /// # Errors
+    /// The disk failed.
+    pub fn flush_if_due(&mut self) -> Result<(), BagError> {
+        if self.unflushed && self.last_flush.elapsed() >= Duration::from_secs(1) {
             self.flush()?;
         }
         Ok(())
@@ -298,6 +311,7 @@ impl BagWriter {
     /// The disk failed.
     pub fn flush(&mut self) -> Result<(), BagError> {
         self.last_flush = Instant::now();
+        self.unflushed = false;
         let path = self.path();
         let w = self.mcap.as_mut().ok_or_else(|| closed(&path))?;
         w.flush().map_err(|source| BagError::Mcap {
@@ -633,4 +647,39 @@ pub fn decode<M: serde::de::DeserializeOwned>(data: &[u8]) -> Result<M, String> 
     ros2_client::dds::rustdds::cdr_encoding::from_bytes::<M, byteorder::LittleEndian>(&data[4..])
         .map(|(m, _)| m)
         .map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::msgs::{Clock, Time};
+
+    /// A message is on the disk within a second even when nothing else is
+    /// written after it (the recorder calls `flush_if_due` when idle).
+    #[test]
+    fn idle_flush_makes_a_message_durable() {
+        let dir = tempfile::tempdir().unwrap();
+        let bag = dir.path().join("idle");
+        let mut w = BagWriter::create(&bag, false, true, "").unwrap();
+        w.add_topic(TopicInfo {
+            name: "/clock".into(),
+            ty: "rosgraph_msgs/msg/Clock".into(),
+            reliable: true,
+            depth: 10,
+        })
+        .unwrap();
+        w.flush().unwrap();
+        let clock = Clock {
+            clock: Time { sec: 1, nanosec: 0 },
+        };
+        w.write(0, 1, 1, &cdr(&clock).unwrap()).unwrap();
+        w.flush_if_due().unwrap();
+        let count = |bag: &Path| read(bag, true).map_or(0, |c| c.messages.len());
+        assert_eq!(count(&bag), 0, "held in the open chunk");
+        std::thread::sleep(Duration::from_millis(1100));
+        w.flush_if_due().unwrap();
+        assert_eq!(count(&bag), 1, "flushed after a second");
+        assert_eq!(w.finish().unwrap(), bag);
+        assert_eq!(read(&bag, false).unwrap().messages.len(), 1);
+    }
 }

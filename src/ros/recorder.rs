@@ -87,24 +87,38 @@ impl Recorder {
                 // is blocked in recv, and those wake-ups (4 000 a second,
                 // a futex call on the node's side each) cost more than the
                 // writing. Draining every 10 ms needs a queue of 40 samples.
-                'run: loop {
+                let stop = |e: BagError| {
+                    log::error!("recording stopped: {e}");
+                    if let Ok(mut f) = st.failed.lock() {
+                        *f = Some(e.to_string());
+                    }
+                };
+                loop {
+                    let mut closed = false;
                     loop {
                         match rx.try_recv() {
-                            Ok((topic, log, publish, data)) => {
-                                if failed {
-                                    continue;
-                                }
+                            Ok((topic, log, publish, data)) if !failed => {
                                 if let Err(e) = w.write(topic, log, publish, &data) {
-                                    log::error!("recording stopped: {e}");
-                                    if let Ok(mut f) = st.failed.lock() {
-                                        *f = Some(e.to_string());
-                                    }
+                                    stop(e);
                                     failed = true;
                                 }
                             }
+                            Ok(_) => {}
                             Err(TryRecvError::Empty) => break,
-                            Err(TryRecvError::Disconnected) => break 'run,
+                            Err(TryRecvError::Disconnected) => {
+                                closed = true;
+                                break;
+                            }
                         }
+                    }
+                    if !failed {
+                        if let Err(e) = w.flush_if_due() {
+                            stop(e);
+                            failed = true;
+                        }
+                    }
+                    if closed {
+                        break;
                     }
                     std::thread::sleep(POLL);
                 }
