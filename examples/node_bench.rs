@@ -1,7 +1,7 @@
 //! Real-time benchmark of the node, run inside a private network namespace:
 //!
 //! ```text
-//! cargo build --release --examples
+//! cargo build --release --bins --examples
 //! ../shared/tools/isolated-net target/release/examples/node_bench [SECONDS]
 //! ```
 //! (any loopback-only namespace will do; see tests/run for one made by hand).
@@ -12,6 +12,9 @@
 //!    publishing a command to receiving the first state that applied it.
 //!    Tick lateness and overruns come from /diagnostics, CPU from
 //!    /proc/PID/stat.
+//!    BENCH_NODE_CPUS=LIST pins the node with taskset, BENCH_BEST_EFFORT=1
+//!    makes the controller read best effort, BENCH_RECORD=DIR records a bag,
+//!    BUSY_WAIT_US=N sets node.busy_wait_us.
 //! 2. Lockstep with the same controller for 5 s: cycles per second.
 
 use std::process::{Child, Command, Stdio};
@@ -46,8 +49,17 @@ fn start(domain: u16, extra: &[&str]) -> Child {
         "node.busy_wait_us:={}",
         std::env::var("BUSY_WAIT_US").unwrap_or_else(|_| "0.0".into())
     ));
-    Command::new(node_exe())
-        .args(&args)
+    // BENCH_NODE_CPUS=LIST: pin the node (all its threads) to these CPUs
+    // with taskset, e.g. 1 for one core.
+    let mut cmd = match std::env::var("BENCH_NODE_CPUS") {
+        Ok(cpus) => {
+            let mut c = Command::new("taskset");
+            c.args(["-c", &cpus]).arg(node_exe());
+            c
+        }
+        Err(_) => Command::new(node_exe()),
+    };
+    cmd.args(&args)
         .args(extra)
         .env("ROS_DOMAIN_ID", domain.to_string())
         .stdout(Stdio::null())
