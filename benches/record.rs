@@ -18,12 +18,7 @@ use flexcrank::ros::ticker::{Snapshot, Status};
 use flexcrank::{Config, Simulator, TorqueSource};
 
 fn topic(name: &str, ty: &str, reliable: bool) -> TopicInfo {
-    TopicInfo {
-        name: name.into(),
-        ty: ty.into(),
-        reliable,
-        depth: 10,
-    }
+    TopicInfo::new(name, ty, reliable, 10)
 }
 
 fn record(c: &mut Criterion) {

@@ -5,7 +5,7 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 use common::*;
@@ -43,7 +43,26 @@ fn assert_replays_identically(bag: &Path) {
     );
 }
 
-fn replay(bag: &Path, extra: &[&str]) -> std::process::Output {
+/// `flexcrank simulate` of the max-stiffness preset for `duration`
+/// seconds, writing `csv` and the bag `bag`, with `extra` arguments.
+fn simulate_to_bag(duration: &str, csv: &Path, bag: &Path, extra: &[&str]) -> Output {
+    let cfg = repo().join("config/paper-max-stiffness.yaml");
+    let mut args = vec![
+        "simulate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--duration",
+        duration,
+        "--output",
+        csv.to_str().unwrap(),
+        "--bag",
+        bag.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    flexcrank(&args)
+}
+
+fn replay(bag: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["replay", bag.to_str().unwrap()];
     args.extend_from_slice(extra);
     flexcrank(&args)
@@ -54,18 +73,7 @@ fn simulate_bag_reads_back_in_both_readers_and_replays_identically() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("run");
     let csv = dir.path().join("run.csv");
-    let cfg = repo().join("config/paper-max-stiffness.yaml");
-    let o = flexcrank(&[
-        "simulate",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--duration",
-        "0.2",
-        "--output",
-        csv.to_str().unwrap(),
-        "--bag",
-        bag.to_str().unwrap(),
-    ]);
+    let o = simulate_to_bag("0.2", &csv, &bag, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(bag.join("metadata.yaml").exists() && bag.join("run_0.mcap").exists());
     let r = read_with_python(&bag);
@@ -379,24 +387,9 @@ exit $rc"#;
 fn bad_bags_and_directories_are_refused_clearly() {
     require_isolation();
     let dir = tempfile::tempdir().unwrap();
-    let cfg = repo().join("config/paper-max-stiffness.yaml");
     let bag = dir.path().join("b");
     let csv = dir.path().join("x.csv");
-    let sim = |extra: &[&str]| {
-        let mut a = vec![
-            "simulate",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--duration",
-            "0.01",
-            "--output",
-            csv.to_str().unwrap(),
-            "--bag",
-            bag.to_str().unwrap(),
-        ];
-        a.extend_from_slice(extra);
-        flexcrank(&a)
-    };
+    let sim = |extra: &[&str]| simulate_to_bag("0.01", &csv, &bag, extra);
     assert!(sim(&[]).status.success());
     // An existing bag is refused, by simulate and by the node, unless --overwrite.
     let o = sim(&[]);
@@ -411,17 +404,7 @@ fn bad_bags_and_directories_are_refused_clearly() {
     );
     assert!(sim(&["--overwrite"]).status.success());
     // An unwritable place.
-    let o = flexcrank(&[
-        "simulate",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--duration",
-        "0.01",
-        "--output",
-        csv.to_str().unwrap(),
-        "--bag",
-        "/proc/flexcrank-bag",
-    ]);
+    let o = simulate_to_bag("0.01", &csv, Path::new("/proc/flexcrank-bag"), &[]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/proc/flexcrank-bag"));
     // A corrupt bag.

@@ -105,6 +105,18 @@ pub struct TopicInfo {
     pub depth: usize,
 }
 
+impl TopicInfo {
+    /// A topic named `name` of type `ty` (`pkg/msg/Type`).
+    pub fn new(name: &str, ty: &str, reliable: bool, depth: usize) -> Self {
+        TopicInfo {
+            name: name.into(),
+            ty: ty.into(),
+            reliable,
+            depth,
+        }
+    }
+}
+
 /// The v9 `offered_qos_profiles` list, YAML.
 fn qos_yaml(t: &TopicInfo) -> String {
     format!(
@@ -538,12 +550,8 @@ pub fn read(dir: &Path, lenient: bool) -> Result<BagContents, BagError> {
                         .find_map(|l| l.trim().strip_prefix("depth:"))
                         .and_then(|v| v.trim().parse().ok())
                         .unwrap_or(10);
-                    topics.push(TopicInfo {
-                        name: m.channel.topic.clone(),
-                        ty: ty.clone(),
-                        reliable: !q.contains("best_effort"),
-                        depth,
-                    });
+                    let reliable = !q.contains("best_effort");
+                    topics.push(TopicInfo::new(&m.channel.topic, &ty, reliable, depth));
                 }
                 messages.push(Recorded {
                     topic: m.channel.topic.clone(),
@@ -661,12 +669,12 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let bag = dir.path().join("idle");
         let mut w = BagWriter::create(&bag, false, true, "").unwrap();
-        w.add_topic(TopicInfo {
-            name: "/clock".into(),
-            ty: "rosgraph_msgs/msg/Clock".into(),
-            reliable: true,
-            depth: 10,
-        })
+        w.add_topic(TopicInfo::new(
+            "/clock",
+            "rosgraph_msgs/msg/Clock",
+            true,
+            10,
+        ))
         .unwrap();
         w.flush().unwrap();
         let clock = Clock {

@@ -67,12 +67,7 @@ impl SimBag {
             ("/mechanism_state", "flexcrank_msgs/msg/MechanismState"),
             ("/clock", "rosgraph_msgs/msg/Clock"),
         ] {
-            w.add_topic(flexcrank::bag::TopicInfo {
-                name: name.into(),
-                ty: ty.into(),
-                reliable: true,
-                depth,
-            })?;
+            w.add_topic(flexcrank::bag::TopicInfo::new(name, ty, true, depth))?;
         }
         Ok(Some(SimBag {
             w,

@@ -313,37 +313,19 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
     let (recorder, bag_thread) = match &record {
         None => (None, None),
         Some(r) => {
+            let topic = |name: &String, ty: &str, reliable: bool| {
+                crate::bag::TopicInfo::new(name, ty, reliable, depth)
+            };
             let topics = vec![
-                crate::bag::TopicInfo {
-                    name: ep.torque_command.clone(),
-                    ty: "std_msgs/msg/Float64".into(),
-                    reliable: false,
-                    depth,
-                },
-                crate::bag::TopicInfo {
-                    name: ep.joint_states.clone(),
-                    ty: "sensor_msgs/msg/JointState".into(),
-                    reliable: true,
-                    depth,
-                },
-                crate::bag::TopicInfo {
-                    name: ep.mechanism_state.clone(),
-                    ty: "flexcrank_msgs/msg/MechanismState".into(),
-                    reliable: true,
-                    depth,
-                },
-                crate::bag::TopicInfo {
-                    name: ep.clock.clone(),
-                    ty: "rosgraph_msgs/msg/Clock".into(),
-                    reliable: true,
-                    depth,
-                },
-                crate::bag::TopicInfo {
-                    name: ep.diagnostics.clone(),
-                    ty: "diagnostic_msgs/msg/DiagnosticArray".into(),
-                    reliable: true,
-                    depth,
-                },
+                topic(&ep.torque_command, "std_msgs/msg/Float64", false),
+                topic(&ep.joint_states, "sensor_msgs/msg/JointState", true),
+                topic(
+                    &ep.mechanism_state,
+                    "flexcrank_msgs/msg/MechanismState",
+                    true,
+                ),
+                topic(&ep.clock, "rosgraph_msgs/msg/Clock", true),
+                topic(&ep.diagnostics, "diagnostic_msgs/msg/DiagnosticArray", true),
             ];
             let (rec, h) = super::recorder::Recorder::start(r, topics, &config_yaml)?;
             log::info!("recording to {}", r.dir.display());

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
 use flexcrank::ros::node::reliable;
+use ros2_client::dds::rustdds::Topic;
 use ros2_client::QosProfile;
 
 /// Held by a test that closes a real-time loop with a Python peer for its
@@ -218,6 +219,13 @@ impl RustPeer {
         }
     }
 
+    fn topic(&self, topic: &str, pkg: &str, ty: &str, qos: &QosProfile) -> Topic {
+        let name = ros2_client::Name::parse(topic).unwrap();
+        (self.node)
+            .create_topic(&name, ros2_client::MessageTypeName::new(pkg, ty), qos)
+            .unwrap()
+    }
+
     pub fn publisher<M: serde::Serialize>(
         &mut self,
         topic: &str,
@@ -225,10 +233,7 @@ impl RustPeer {
         ty: &str,
         qos: QosProfile,
     ) -> ros2_client::Publisher<M> {
-        let name = ros2_client::Name::parse(topic).unwrap();
-        let t = (self.node)
-            .create_topic(&name, ros2_client::MessageTypeName::new(pkg, ty), &qos)
-            .unwrap();
+        let t = self.topic(topic, pkg, ty, &qos);
         self.node.create_publisher(&t, None).unwrap()
     }
 
@@ -239,10 +244,7 @@ impl RustPeer {
         ty: &str,
         qos: QosProfile,
     ) -> ros2_client::Subscription<M> {
-        let name = ros2_client::Name::parse(topic).unwrap();
-        let t = (self.node)
-            .create_topic(&name, ros2_client::MessageTypeName::new(pkg, ty), &qos)
-            .unwrap();
+        let t = self.topic(topic, pkg, ty, &qos);
         self.node.create_subscription(&t, None).unwrap()
     }
 
