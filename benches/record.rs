@@ -11,41 +11,29 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use flexcrank::bag::{cdr, BagWriter, TopicInfo};
-use flexcrank::ros::msgs::{Clock, Float64, Time};
-use flexcrank::ros::node::{joint_state, mechanism_state};
-use flexcrank::ros::ticker::{Snapshot, Status};
-use flexcrank::{Config, Simulator, TorqueSource};
-
-fn topic(name: &str, ty: &str, reliable: bool) -> TopicInfo {
-    TopicInfo::new(name, ty, reliable, 10)
-}
+use flexcrank::bag::BagWriter;
+use flexcrank::ros::args::{Names, RosArgs};
+use flexcrank::ros::convert::{joint_state, mechanism_state, StateContext};
+use flexcrank::ros::msgs::{encode, Clock, Float64, Time};
+use flexcrank::ros::ticker::Status;
+use flexcrank::ros::topics::{Topic, TOPICS};
+use flexcrank::{ModelConfig, Simulator, State, TorqueSource};
 
 fn record(c: &mut Criterion) {
-    let cfg = Config::paper_max_stiffness();
+    let cfg = ModelConfig::paper_max_stiffness();
     let mut sim = Simulator::new(&cfg).expect("paper config");
-    let dof_names = flexcrank::Model::new(&cfg).mesh().dof_names().to_vec();
-    let nodes: Vec<_> = sim
-        .node_info()
-        .iter()
-        .map(|n| (n.link, n.number, n.s))
-        .collect();
+    let cx = StateContext {
+        dof_names: sim.dof_names().to_vec(),
+        nodes: sim.node_info().to_vec(),
+        source: TorqueSource::Command,
+    };
+    let names = Names::new("flexcrank", &RosArgs::default());
     let steps_per_tick = 100;
-    let snaps: Vec<Snapshot> = (0..2_000)
-        .map(|_| {
-            for _ in 0..steps_per_tick {
-                sim.step(0.0).expect("step");
-            }
-            Snapshot {
-                state: sim.state().clone(),
-                status: Status::Running,
-                message: String::new(),
-                produced: Instant::now(),
-            }
-        })
+    let states: Vec<State> = (0..2_000)
+        .map(|_| sim.advance(steps_per_tick, 0.0).expect("tick").clone())
         .collect();
-    let stamp = |s: &Snapshot| {
-        let ns = s.state.step * 10_000;
+    let stamp = |s: &State| {
+        let ns = s.step * 10_000;
         Time {
             sec: (ns / 1_000_000_000) as i32,
             nanosec: (ns % 1_000_000_000) as u32,
@@ -66,36 +54,30 @@ fn record(c: &mut Criterion) {
                 let dir = tempfile::tempdir().expect("temp dir");
                 let mut w =
                     BagWriter::create(&dir.path().join("bench"), false, zstd, "").expect("bag");
-                for t in [
-                    topic("/torque_command", "std_msgs/msg/Float64", false),
-                    topic("/joint_states", "sensor_msgs/msg/JointState", true),
-                    topic(
-                        "/mechanism_state",
-                        "flexcrank_msgs/msg/MechanismState",
-                        true,
-                    ),
-                    topic("/clock", "rosgraph_msgs/msg/Clock", true),
-                ] {
-                    w.add_topic(t).expect("topic");
+                // The topics of a tick, registered as the recorder does.
+                for spec in &TOPICS[..4] {
+                    w.add_topic(spec.bag_topic(&spec.resolve(&names), 10))
+                        .expect("topic");
                 }
                 let t0 = Instant::now();
                 for i in 0..iters {
-                    let s = &snaps[(i % snaps.len() as u64) as usize];
+                    let s = &states[(i % states.len() as u64) as usize];
                     let t = stamp(s);
-                    let ns = s.state.step * 10_000;
+                    let ns = s.step * 10_000;
                     let js = joint_state(s, t);
-                    let ms = mechanism_state(s, t, &dof_names, &nodes, TorqueSource::Command);
+                    let ms = mechanism_state(s, Status::Running, "", t, &cx);
                     let cmd = Float64 {
-                        data: s.state.torque_command,
+                        data: s.torque_command,
                     };
                     let clock = Clock { clock: t };
                     for (topic, bytes) in [
-                        (0, cdr(&cmd)),
-                        (1, cdr(&js)),
-                        (2, cdr(&ms)),
-                        (3, cdr(&clock)),
+                        (Topic::TorqueCommand, encode(&cmd)),
+                        (Topic::JointStates, encode(&js)),
+                        (Topic::MechanismState, encode(&ms)),
+                        (Topic::Clock, encode(&clock)),
                     ] {
-                        w.write(topic, ns, ns, &bytes.expect("cdr")).expect("write");
+                        w.write(topic.index(), ns, ns, &bytes.expect("cdr"))
+                            .expect("write");
                     }
                     black_box(&w);
                 }

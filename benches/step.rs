@@ -1,12 +1,12 @@
 //! Cost of one `Simulator::step`: the paper mesh and refined rod meshes.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use flexcrank::{Config, Simulator};
+use flexcrank::{ModelConfig, Simulator};
 use std::hint::black_box;
 
 fn step(c: &mut Criterion) {
     let mut g = c.benchmark_group("step");
-    let paper = Config::paper_max_stiffness();
+    let paper = ModelConfig::paper_max_stiffness();
     let mut sim = Simulator::new(&paper).expect("paper config");
     // Spin the crank up first so the benchmark sees a moving mechanism.
     for _ in 0..20_000 {
@@ -35,11 +35,10 @@ fn step(c: &mut Criterion) {
         })
     });
     g.throughput(Throughput::Elements(1));
-    for n_rod in [2usize, 8, 32, 128] {
-        let cfg = Config {
-            n_rod,
-            ..paper.clone()
-        };
+    for n_rod in [2i64, 8, 32, 128] {
+        let cfg = paper
+            .edited(|r| r.mesh.n_rod = n_rod)
+            .expect("a valid mesh");
         let mut sim = Simulator::new(&cfg).expect("refined config");
         for _ in 0..2_000 {
             sim.step(0.0).expect("step");

@@ -21,7 +21,8 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
-use flexcrank::ros::node::{make_context, reliable};
+use flexcrank::ros::node::make_context;
+use flexcrank::ros::topics::reliable;
 use futures::StreamExt;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 
@@ -98,7 +99,7 @@ fn cpu_ticks(pid: u32) -> u64 {
 
 fn pct(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
-    flexcrank::study::percentile(v, p)
+    flexcrank::stats::percentile(v, p)
 }
 
 fn value(d: &DiagnosticArray, key: &str) -> f64 {
@@ -140,7 +141,7 @@ fn peer(ctx: &ros2_client::Context) -> Peer {
             &Name::parse("/mechanism_state").unwrap(),
             MessageTypeName::new("flexcrank_msgs", "MechanismState"),
             &if std::env::var_os("BENCH_BEST_EFFORT").is_some() {
-                flexcrank::ros::node::best_effort(10)
+                flexcrank::ros::topics::best_effort(10)
             } else {
                 reliable(10)
             },

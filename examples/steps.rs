@@ -1,21 +1,20 @@
 //! Runs the paper mechanism for a number of steps (for profilers:
 //! `valgrind --tool=callgrind target/release/examples/steps 100000`).
 
-use flexcrank::{Config, Simulator};
+use flexcrank::{ModelConfig, Simulator};
 
 fn main() {
     let steps: u64 = std::env::args()
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(100_000);
-    let n_rod: usize = std::env::args()
+    let n_rod: i64 = std::env::args()
         .nth(2)
         .and_then(|a| a.parse().ok())
         .unwrap_or(2);
-    let cfg = Config {
-        n_rod,
-        ..Config::paper_max_stiffness()
-    };
+    let cfg = ModelConfig::paper_max_stiffness()
+        .edited(|r| r.mesh.n_rod = n_rod)
+        .expect("n_rod must be even and at least 2");
     let mut sim = Simulator::new(&cfg).expect("config");
     let mut acc = 0.0;
     for _ in 0..steps {

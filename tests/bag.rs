@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use flexcrank::ros::msgs::{DiagnosticStatus, Float64, MechanismState};
-use flexcrank::ros::node::best_effort;
+use flexcrank::ros::topics::best_effort;
 
 /// The readers' JSON (tests/peers/read_bag.py).
 fn read_with_python(bag: &Path) -> serde_json::Value {
@@ -69,6 +69,7 @@ fn replay(bag: &Path, extra: &[&str]) -> Output {
 }
 
 #[test]
+#[ignore = "needs the ROS 2 peers that tests/run prepares (tests/setup-ros)"]
 fn simulate_bag_reads_back_in_both_readers_and_replays_identically() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("run");
@@ -95,7 +96,7 @@ fn simulate_bag_reads_back_in_both_readers_and_replays_identically() {
         ("/joint_states", "sensor_msgs/msg/JointState"),
         ("/clock", "rosgraph_msgs/msg/Clock"),
     ] {
-        let hash = flexcrank::bag::schemas::type_hash(ty).unwrap();
+        let hash = flexcrank::ros::schemas::type_hash(ty).unwrap();
         assert_eq!(r["mcap"]["type_hashes"][topic], hash.as_str(), "{topic}");
         assert!(
             meta.contains(&format!("type_description_hash: {hash}")),
@@ -154,6 +155,7 @@ fn simulate_bag_reads_back_in_both_readers_and_replays_identically() {
 /// every command, in the counts the node reports, with the values the
 /// controller received, and replays bit for bit.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 async fn node_recording_matches_what_was_sent_and_replays() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("rec");
@@ -172,10 +174,15 @@ async fn node_recording_matches_what_was_sent_and_replays() {
     let cmd = peer.commands("/torque_command", best_effort(10));
     let ms = peer.states("/mechanism_state");
     peer.wait_matched(Some(&cmd), Some(&ms)).await;
+    // Commands until the controller has 1000 states that applied them.
     let mut received = std::collections::BTreeMap::new();
     let t0 = Instant::now();
     let mut i = 0u32;
-    while t0.elapsed() < Duration::from_secs(2) {
+    while received.len() < 1000 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "states stopped coming"
+        );
         i += 1;
         cmd.publish(Float64 {
             data: 0.001 * f64::from(i % 50),
@@ -186,10 +193,9 @@ async fn node_recording_matches_what_was_sent_and_replays() {
         }
     }
     peer.close().await;
-    let (code, took) = node.stop(libc::SIGINT, Duration::from_secs(3));
+    let (code, _) = stop_in_async(&mut node, libc::SIGINT);
     let err = node.stderr();
     assert_eq!(code, Some(0), "{err}");
-    assert!(took < Duration::from_secs(1), "stopped in {took:?}");
     // The node's own count line: "bag DIR finished: /torque_command N, ...".
     let line = err
         .lines()
@@ -216,14 +222,9 @@ async fn node_recording_matches_what_was_sent_and_replays() {
     );
     assert!(r["rosbags"]["counts"]["/diagnostics"].as_u64().unwrap() >= 1);
     // What the controller received is what the bag holds.
-    let contents = flexcrank::bag::read(&bag, false).unwrap();
     let mut matched = 0;
-    for m in contents
-        .messages
-        .iter()
-        .filter(|m| m.topic == "/mechanism_state")
-    {
-        let s: MechanismState = flexcrank::bag::decode(&m.data).unwrap();
+    for data in bag_messages(&bag, "/mechanism_state") {
+        let s: MechanismState = flexcrank::ros::msgs::decode(&data).unwrap();
         if let Some(a) = received.get(&s.step) {
             assert_eq!(a.to_bits(), s.crank_angle.to_bits());
             matched += 1;
@@ -236,12 +237,34 @@ async fn node_recording_matches_what_was_sent_and_replays() {
 /// SIGKILL mid-recording, then `bag recover`: a readable bag with at least
 /// everything up to the last flush (chunks close every second).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 async fn killed_recording_is_recovered() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("killed");
     let mut node = start_node(52, &["node", "--record", bag.to_str().unwrap()]);
-    tokio::time::sleep(Duration::from_millis(3500)).await;
-    let (code, _) = node.stop(libc::SIGKILL, Duration::from_secs(3));
+    // Kill it once the file on disk holds 2000 states: two flushes have
+    // reached the disk (the event the test needs to survive), read back
+    // the way recovery will read them.
+    let t0 = Instant::now();
+    let durable = || {
+        let Ok(mut r) = flexcrank::bag::BagReader::open(&bag, true) else {
+            return 0;
+        };
+        let mut n = 0;
+        while let Some(Ok(m)) = r.next() {
+            n += usize::from(r.topics()[m.topic].name == "/mechanism_state");
+        }
+        n
+    };
+    while durable() < 2000 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "nothing flushed: {}",
+            node.stderr()
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let (code, _) = stop_in_async(&mut node, libc::SIGKILL);
     assert_eq!(code, None, "killed");
     assert!(
         !bag.join("metadata.yaml").exists(),
@@ -250,8 +273,8 @@ async fn killed_recording_is_recovered() {
     recover(&bag);
     let r = read_with_python(&bag);
     let n = r["rosbags"]["counts"]["/mechanism_state"].as_u64().unwrap();
-    // ~3 s of 1 kHz states ran; at most the last second is lost.
-    assert!(n >= 1500, "{n} states kept: {r}");
+    // At least what was on the disk before the kill.
+    assert!(n >= 2000, "{n} states kept: {r}");
     assert_eq!(r["mcap"]["counts"]["/mechanism_state"].as_u64().unwrap(), n);
     assert_replays_identically(&bag);
 }
@@ -265,6 +288,7 @@ async fn killed_recording_is_recovered() {
 /// node alone (`unshare --mount`; in tests/run's user namespace no other
 /// privilege is needed), over a directory of the test's own.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 async fn full_disk_stops_the_recording_not_the_node() {
     require_isolation();
     let dir = tempfile::tempdir().unwrap();
@@ -313,7 +337,7 @@ exit $rc"#;
             panic!("the wrapper ended ({st}): {}", stderr());
         }
         assert!(t0.elapsed() < Duration::from_secs(10), "no node started");
-        std::thread::sleep(Duration::from_millis(20));
+        tokio::time::sleep(Duration::from_millis(20)).await;
     };
 
     let mut peer = RustPeer::new(53, "full_disk_peer");
@@ -331,26 +355,20 @@ exit $rc"#;
     let status = diag_value(&failed, "bag_status");
     assert!(status.contains("No space left on device"), "{status}");
     assert!(failed.status[0].message.contains("record"), "{failed:?}");
-    // The simulation goes on after the failure.
-    let a = next_where(&ms, Duration::from_secs(2), |_| true).await;
-    tokio::time::sleep(Duration::from_millis(500)).await;
-    let b = next_where(&ms, Duration::from_secs(2), |_| true).await;
-    let (a, b) = (a.expect("states after the failure"), b.expect("states"));
-    assert!(b.step > a.step + 10_000, "{} then {}", a.step, b.step);
+    // The simulation goes on after the failure: 200 more ticks.
+    let a = next_where(&ms, Duration::from_secs(2), |_| true)
+        .await
+        .expect("states after the failure");
+    let b = next_where(&ms, Duration::from_secs(10), |m| m.step >= a.step + 20_000).await;
+    assert!(b.is_some(), "no state 200 ticks after step {}", a.step);
     peer.close().await;
 
-    let t_stop = Instant::now();
     unsafe { libc::kill(pid, libc::SIGINT) };
-    let code = loop {
-        if let Some(st) = wrapper.try_wait().unwrap() {
-            break st.code();
-        }
-        if t_stop.elapsed() > Duration::from_secs(5) {
-            unsafe { libc::kill(pid, libc::SIGKILL) };
-            let _ = wrapper.wait();
-            panic!("the node did not stop: {}", stderr());
-        }
-        std::thread::sleep(Duration::from_millis(10));
+    let code = tokio::task::block_in_place(|| wait_exit(&mut wrapper, STOP_LIMIT));
+    let Some(code) = code else {
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+        let _ = wrapper.wait();
+        panic!("the node did not stop: {}", stderr());
     };
     let err = stderr();
     assert_eq!(code, Some(0), "{err}");
@@ -372,18 +390,14 @@ exit $rc"#;
         "not finished on a full disk"
     );
     recover(&bag);
-    let contents = flexcrank::bag::read(&bag, false).unwrap();
-    let states = contents
-        .messages
-        .iter()
-        .filter(|m| m.topic == "/mechanism_state")
-        .count();
+    let states = bag_messages(&bag, "/mechanism_state").len();
     eprintln!("full disk: {states} states kept; {status}");
     assert!(states >= 500, "{states} states kept");
     assert_replays_identically(&bag);
 }
 
 #[test]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 fn bad_bags_and_directories_are_refused_clearly() {
     require_isolation();
     let dir = tempfile::tempdir().unwrap();

@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::Output;
 
 use common::flexcrank;
-use flexcrank::{Config, Simulator};
+use flexcrank::{ModelConfig, Simulator};
 
 fn preset(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -14,6 +14,22 @@ fn preset(name: &str) -> String {
         .join(name)
         .display()
         .to_string()
+}
+
+/// `flexcrank simulate` of a preset for `duration` seconds into `out`.
+fn simulate(name: &str, duration: &str, out: &str, extra: &[&str]) -> Output {
+    let cfg = preset(name);
+    let mut args = vec![
+        "simulate",
+        "--config",
+        &cfg,
+        "--duration",
+        duration,
+        "--output",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    flexcrank(&args)
 }
 
 fn stderr(o: &Output) -> String {
@@ -36,15 +52,12 @@ fn assert_failed(o: &Output, code: i32, text: &str) {
 fn simulate_writes_the_documented_csv() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run.csv");
-    let o = flexcrank(&[
-        "simulate",
-        "--config",
-        &preset("paper-max-stiffness.yaml"),
-        "--duration",
+    let o = simulate(
+        "paper-max-stiffness.yaml",
         "0.05",
-        "--output",
         out.to_str().unwrap(),
-    ]);
+        &[],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&out).unwrap();
     let mut lines = text.lines();
@@ -59,7 +72,7 @@ fn simulate_writes_the_documented_csv() {
     assert_eq!(rows.len(), 51, "t = 0 and every millisecond to 0.05 s");
     assert!(rows.iter().all(|r| r.len() == 18));
     assert!((rows[50][0] - 0.05).abs() < 1e-15);
-    let mut sim = Simulator::new(&Config::paper_max_stiffness()).unwrap();
+    let mut sim = Simulator::new(&ModelConfig::paper_max_stiffness()).unwrap();
     for _ in 0..5000 {
         sim.step(0.0).unwrap();
     }
@@ -77,33 +90,21 @@ fn simulate_writes_the_documented_csv() {
 fn sample_interval_zero_writes_every_step() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("all.csv");
-    let o = flexcrank(&[
-        "simulate",
-        "--config",
-        &preset("paper-min-stiffness.yaml"),
-        "--duration",
-        "0.001",
-        "--output",
-        out.to_str().unwrap(),
-        "--sample-interval",
-        "0",
-    ]);
+    let run = |interval: &str| {
+        simulate(
+            "paper-min-stiffness.yaml",
+            "0.001",
+            out.to_str().unwrap(),
+            &["--sample-interval", interval],
+        )
+    };
+    let o = run("0");
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(
         std::fs::read_to_string(&out).unwrap().lines().count(),
         1 + 101
     );
-    let o = flexcrank(&[
-        "simulate",
-        "--config",
-        &preset("paper-min-stiffness.yaml"),
-        "--duration",
-        "0.001",
-        "--output",
-        out.to_str().unwrap(),
-        "--sample-interval",
-        "0.000015",
-    ]);
+    let o = run("0.000015");
     assert_failed(&o, 2, "not a whole multiple");
 }
 
@@ -150,15 +151,12 @@ fn bad_config_is_refused_with_the_key_named() {
 
 #[test]
 fn unwritable_output_is_a_clear_error() {
-    let o = flexcrank(&[
-        "simulate",
-        "--config",
-        &preset("paper-max-stiffness.yaml"),
-        "--duration",
+    let o = simulate(
+        "paper-max-stiffness.yaml",
         "0.01",
-        "--output",
         "/nonexistent-dir/run.csv",
-    ]);
+        &[],
+    );
     assert_failed(&o, 1, "/nonexistent-dir/run.csv");
 }
 
@@ -182,7 +180,7 @@ fn modes_json_lists_frequencies() {
     assert!(f.windows(2).all(|w| w[0] <= w[1]));
     // Same as the library (to round-off: the binary and the test are
     // compiled separately, and the eigen-solver's sums may be ordered differently).
-    let lib = flexcrank::Model::new(&Config::paper_max_stiffness())
+    let lib = flexcrank::model::ked::KedModel::new(&ModelConfig::paper_max_stiffness())
         .modes(0.0)
         .unwrap();
     for (a, b) in f.iter().zip(&lib) {
@@ -205,18 +203,22 @@ fn modes_json_lists_frequencies() {
 
 #[test]
 fn section_json_has_the_three_tubes() {
-    let o = flexcrank(&[
-        "section",
-        "--outer-diameter",
-        "16",
-        "--inner-diameter",
-        "10",
-        "--outer-grade",
-        "IT11",
-        "--inner-grade",
-        "IT12",
-        "--json",
-    ]);
+    let section = |outer_grade: &str, extra: &[&str]| {
+        let mut args = vec![
+            "section",
+            "--outer-diameter",
+            "16",
+            "--inner-diameter",
+            "10",
+            "--outer-grade",
+            outer_grade,
+            "--inner-grade",
+            "IT12",
+        ];
+        args.extend_from_slice(extra);
+        flexcrank(&args)
+    };
+    let o = section("IT11", &["--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     for key in ["nominal", "min_stiffness", "max_stiffness"] {
@@ -232,18 +234,7 @@ fn section_json_has_the_three_tubes() {
     }
     assert!((v["min_stiffness"]["wall_mm"].as_f64().unwrap() - 2.87).abs() < 1e-12);
     assert!((v["max_stiffness"]["wall_mm"].as_f64().unwrap() - 3.0).abs() < 1e-12);
-    let o = flexcrank(&[
-        "section",
-        "--outer-diameter",
-        "16",
-        "--inner-diameter",
-        "10",
-        "--outer-grade",
-        "IT30",
-        "--inner-grade",
-        "IT12",
-    ]);
-    assert_failed(&o, 2, "IT30");
+    assert_failed(&section("IT30", &[]), 2, "IT30");
 }
 
 #[test]
@@ -258,4 +249,90 @@ fn every_command_explains_itself() {
         assert!(o.status.success());
         assert!(String::from_utf8_lossy(&o.stdout).len() > 200, "{cmd:?}");
     }
+}
+
+/// Each kind of error exits with its documented code: 2 for input the
+/// user must change, 1 for a failure while running or a divergence.
+#[test]
+fn exit_codes_follow_the_kind_of_error() {
+    use flexcrank::bag::BagWriter;
+    use flexcrank::ros::args::{Names, RosArgs};
+    use flexcrank::ros::msgs::{encode, MechanismState};
+    use flexcrank::ros::params::{Params, PAPER_MAX_STIFFNESS_YAML};
+    use flexcrank::ros::topics::Topic;
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = |n: &str| dir.path().join(n).display().to_string();
+    // Bad input: a duration that is not a whole number of steps; a bag
+    // directory that holds no bag; a file that is not MCAP.
+    let o = simulate("paper-max-stiffness.yaml", "0.0000015", &path("x.csv"), &[]);
+    assert_failed(&o, 2, "whole multiple");
+    assert_failed(
+        &flexcrank(&["bag", "recover", &path("nothing")]),
+        2,
+        "nothing",
+    );
+    std::fs::create_dir(dir.path().join("junk")).unwrap();
+    std::fs::write(dir.path().join("junk/junk_0.mcap"), b"not mcap at all").unwrap();
+    assert_failed(
+        &flexcrank(&["replay", &path("junk")]),
+        2,
+        "not an MCAP file",
+    );
+    assert_failed(
+        &flexcrank(&["bag", "recover", &path("junk")]),
+        2,
+        "not an MCAP file",
+    );
+
+    // A solver failure while replaying (a recorded command that is not a
+    // number) is a failure while running, whatever input led to it.
+    let params = Params::from_yaml(PAPER_MAX_STIFFNESS_YAML, "flexcrank").unwrap();
+    let bag = dir.path().join("nan");
+    let mut w = BagWriter::create(&bag, false, true, &params.to_yaml()).unwrap();
+    let spec = Topic::MechanismState.spec();
+    let names = Names::new("flexcrank", &RosArgs::default());
+    let t = w
+        .add_topic(spec.bag_topic(&spec.resolve(&names), 10))
+        .unwrap();
+    let state = MechanismState {
+        step: 100,
+        torque_command: f64::NAN,
+        dof_names: vec!["u2".into()],
+        ..MechanismState::default()
+    };
+    w.write(t, 1, 1, &encode(&state).unwrap()).unwrap();
+    w.finish().unwrap();
+    assert_failed(
+        &flexcrank(&["replay", bag.to_str().unwrap()]),
+        1,
+        "not a finite number",
+    );
+
+    // A replay that runs and differs: 1, with the first difference named.
+    let good = dir.path().join("good");
+    let o = simulate(
+        "paper-max-stiffness.yaml",
+        "0.01",
+        &path("good.csv"),
+        &["--bag", good.to_str().unwrap()],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = flexcrank(&[
+        "replay",
+        good.to_str().unwrap(),
+        "--config",
+        &preset("paper-min-stiffness.yaml"),
+    ]);
+    assert_failed(&o, 1, "diverged at t = 0.001 s");
+    let o = flexcrank(&["replay", good.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A bag cut short: refused by replay (bad input), rescued by recover.
+    let cut = dir.path().join("cut");
+    std::fs::create_dir(&cut).unwrap();
+    let whole = std::fs::read(good.join("good_0.mcap")).unwrap();
+    std::fs::write(cut.join("cut_0.mcap"), &whole[..whole.len() * 2 / 3]).unwrap();
+    assert_failed(&flexcrank(&["replay", cut.to_str().unwrap()]), 2, "damaged");
+    let o = flexcrank(&["bag", "recover", cut.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
 }

@@ -2,11 +2,12 @@
 //! independent computations.
 
 use flexcrank::fem::mesh::FIXED;
+use flexcrank::model::ked::KedModel;
 use flexcrank::solver::modes::quadratic_form;
-use flexcrank::{Config, Model, Simulator};
+use flexcrank::{ModelConfig, Simulator};
 use nalgebra::{DMatrix, DVector};
 
-fn run(cfg: &Config, seconds: f64, every: f64) -> Vec<(f64, Vec<f64>, f64)> {
+fn run(cfg: &ModelConfig, seconds: f64, every: f64) -> Vec<(f64, Vec<f64>, f64)> {
     let mut sim = Simulator::new(cfg).unwrap();
     let steps = (seconds / cfg.dt).round() as u64;
     let stride = (every / cfg.dt).round() as u64;
@@ -26,18 +27,15 @@ fn run(cfg: &Config, seconds: f64, every: f64) -> Vec<(f64, Vec<f64>, f64)> {
 /// 34 kHz, has ωΔt ≈ 8.5 and the ratio is still pre-asymptotic, ~3.4.)
 #[test]
 fn elastic_response_converges_at_second_order_in_dt() {
-    let base = Config::paper_max_stiffness();
+    let base = ModelConfig::paper_max_stiffness();
     let reference = run(
-        &Config {
-            dt: 6.25e-7,
-            ..base.clone()
-        },
+        &base.clone().edited(|r| r.dt = 6.25e-7).unwrap(),
         0.03,
         1e-3,
     );
     let mut errors = Vec::new();
     for dt in [2e-5, 1e-5, 5e-6] {
-        let r = run(&Config { dt, ..base.clone() }, 0.03, 1e-3);
+        let r = run(&base.clone().edited(|r| r.dt = dt).unwrap(), 0.03, 1e-3);
         let mut e: f64 = 0.0;
         for ((t1, x1, _), (t2, x2, _)) in r.iter().zip(&reference) {
             assert!((t1 - t2).abs() < 1e-12);
@@ -68,13 +66,14 @@ fn elastic_response_converges_at_second_order_in_dt() {
 /// transient by e^{−ζω₁t} < 1e-4 by 0.5 s. So 1 % is a bound with margin.
 #[test]
 fn slowly_driven_response_is_quasi_static() {
-    let cfg = Config {
-        damping_beta: 2e-5,
-        mt0: 0.05,
-        mt1: 0.0,
-        ..Config::paper_max_stiffness()
-    };
-    let model = Model::new(&cfg);
+    let cfg = ModelConfig::paper_max_stiffness()
+        .edited(|r| {
+            r.damping.beta = 2e-5;
+            r.torque.mt0 = 0.05;
+            r.torque.mt1 = 0.0;
+        })
+        .unwrap();
+    let model = KedModel::new(&cfg);
     let mut sim = Simulator::new(&cfg).unwrap();
     let (mut m, mut k) = (model.mesh().new_band(), model.mesh().new_band());
     let mut f = vec![0.0; model.mesh().n_dof()];
@@ -111,13 +110,14 @@ fn slowly_driven_response_is_quasi_static() {
 #[test]
 fn inertial_load_is_the_consistent_load_of_the_rigid_motion() {
     for (n_crank, n_rod, e) in [(1, 2, 0.0), (2, 6, 0.05)] {
-        let cfg = Config {
-            n_crank,
-            n_rod,
-            offset: e,
-            ..Config::paper_max_stiffness()
-        };
-        let model = Model::new(&cfg);
+        let cfg = ModelConfig::paper_max_stiffness()
+            .edited(|r| {
+                r.mesh.n_crank = n_crank as i64;
+                r.mesh.n_rod = n_rod as i64;
+                r.slider.offset = e;
+            })
+            .unwrap();
+        let model = KedModel::new(&cfg);
         let mech = *model.mechanism();
         let (phi0, w0, al0) = (0.8, 30.0, -200.0);
         let phi_t = |t: f64| phi0 + w0 * t + 0.5 * al0 * t * t;
@@ -205,7 +205,7 @@ fn inertial_load_is_the_consistent_load_of_the_rigid_motion() {
             }
         }
         // Slider: −m_s ẍ_B on u_B.
-        f_ref[model.mesh().slider_u()] -= cfg.slider_mass * d2(&|t| mech.pose(phi_t(t)).xb);
+        f_ref[model.mesh().slider_u()] -= cfg.slider.mass * d2(&|t| mech.pose(phi_t(t)).xb);
         let mut f = vec![0.0; f_ref.len()];
         model.inertial_load(&mech.motion(pose, w0, al0), &mut f);
         let scale = f_ref.iter().fold(0.0f64, |a, v| a.max(v.abs()));
@@ -221,8 +221,8 @@ fn inertial_load_is_the_consistent_load_of_the_rigid_motion() {
 /// is ~70× stiffer in bending, the slider mass barely moves in bending).
 #[test]
 fn mechanism_modes_are_orthogonal_and_start_with_the_rod_bending_mode() {
-    let cfg = Config::paper_max_stiffness();
-    let model = Model::new(&cfg);
+    let cfg = ModelConfig::paper_max_stiffness();
+    let model = KedModel::new(&cfg);
     let modes = model.modes(0.0).unwrap();
     assert_eq!(modes.len(), 9);
     let (mut m, mut k) = (model.mesh().new_band(), model.mesh().new_band());
@@ -260,7 +260,10 @@ fn mechanism_modes_are_orthogonal_and_start_with_the_rod_bending_mode() {
 #[test]
 fn paper_case_min_stiffness_deflects_more() {
     let mut peaks = Vec::new();
-    for cfg in [Config::paper_max_stiffness(), Config::paper_min_stiffness()] {
+    for cfg in [
+        ModelConfig::paper_max_stiffness(),
+        ModelConfig::paper_min_stiffness(),
+    ] {
         let mut sim = Simulator::new(&cfg).unwrap();
         let (mut peak, mut wmax): (f64, f64) = (0.0, 0.0);
         for _ in 0..100_000 {
@@ -296,13 +299,14 @@ fn paper_case_min_stiffness_deflects_more() {
 /// (measured), against a bound of 3.6e-7 J here.
 #[test]
 fn elastic_energy_balance_with_damping() {
-    let cfg = Config {
-        damping_beta: 3e-5,
-        damping_alpha: 20.0,
-        initial_speed: 30.0,
-        ..Config::paper_max_stiffness()
-    };
-    let model = Model::new(&cfg);
+    let cfg = ModelConfig::paper_max_stiffness()
+        .edited(|r| {
+            r.damping.beta = 3e-5;
+            r.damping.alpha = 20.0;
+            r.initial.speed = 30.0;
+        })
+        .unwrap();
+    let model = KedModel::new(&cfg);
     let mesh = model.mesh();
     let n = mesh.n_dof();
     let mut sim = Simulator::new(&cfg).unwrap();

@@ -219,6 +219,7 @@ fn header() -> Header {
 }
 
 #[test]
+#[ignore = "needs the ROS 2 peers that tests/run prepares (tests/setup-ros)"]
 fn standard_messages_match_their_definitions() {
     let mut cache = HashMap::new();
     check(
@@ -283,6 +284,7 @@ fn standard_messages_match_their_definitions() {
 }
 
 #[test]
+#[ignore = "needs the ROS 2 peers that tests/run prepares (tests/setup-ros)"]
 fn mechanism_state_matches_msg_dir() {
     let mut cache = HashMap::new();
     let m = MechanismState {
@@ -338,6 +340,7 @@ fn mechanism_state_matches_msg_dir() {
 /// packages were built: share/<pkg>/msg/<Type>.json of the Jazzy wheels,
 /// and of flexcrank_msgs as tests/setup-ros built it from msg/.
 #[test]
+#[ignore = "needs the ROS 2 peers that tests/run prepares (tests/setup-ros)"]
 fn type_hashes_equal_those_rosidl_computed() {
     for ty in [
         "std_msgs/msg/Float64",
@@ -361,7 +364,7 @@ fn type_hashes_equal_those_rosidl_computed() {
             .unwrap()
             .to_string();
         assert_eq!(
-            flexcrank::bag::schemas::type_hash(ty).as_deref(),
+            flexcrank::ros::schemas::type_hash(ty).as_deref(),
             Some(expected.as_str()),
             "{ty}"
         );

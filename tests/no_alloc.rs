@@ -4,7 +4,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use flexcrank::{Config, Simulator, TorqueSource};
+use flexcrank::{ModelConfig, Simulator, TorqueSource};
 
 struct Counting;
 
@@ -34,11 +34,12 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn step_does_not_allocate() {
     for n_rod in [2, 32] {
-        let cfg = Config {
-            n_rod,
-            torque_source: TorqueSource::LawPlusCommand,
-            ..Config::paper_max_stiffness()
-        };
+        let cfg = ModelConfig::paper_max_stiffness()
+            .edited(|r| {
+                r.mesh.n_rod = n_rod as i64;
+                r.torque.source = TorqueSource::LawPlusCommand;
+            })
+            .unwrap();
         let mut sim = Simulator::new(&cfg).unwrap();
         sim.step(0.0).unwrap();
         let before = ALLOCS.load(Ordering::SeqCst);

@@ -1,22 +1,23 @@
 //! The rigid-body motion of the simulator against theory.
 
 use flexcrank::fem::beam::{local_mass, mat6_mul_vec};
-use flexcrank::{Config, Model, Simulator, TorqueSource};
+use flexcrank::model::ked::KedModel;
+use flexcrank::{ModelConfig, Simulator, TorqueSource};
 
 /// Work of the torque law equals the kinetic energy gained: with no friction
 /// and no gravity, W = ∫M_t dφ = M_t0 φ + M_t1 (1 − cos φ) must equal
 /// ½ J(φ) φ̇² to 1e-8 over 2 s (RK4 at Δt = 1e-5 s errs ~1e-14 per step).
 #[test]
 fn work_of_the_torque_equals_the_kinetic_energy() {
-    for cfg in [Config::paper_max_stiffness(), offset_config()] {
+    for cfg in [ModelConfig::paper_max_stiffness(), offset_config()] {
         let mut sim = Simulator::new(&cfg).unwrap();
         let steps = (2.0 / cfg.dt).round() as u64;
-        let mech = *sim.model().mechanism();
+        let mech = *KedModel::new(&cfg).mechanism();
         let mut worst: f64 = 0.0;
         for n in 1..=steps {
             let s = sim.step(0.0).unwrap();
             if n % 10_000 == 0 {
-                let w = cfg.mt0 * s.phi + cfg.mt1 * (1.0 - s.phi.cos());
+                let w = cfg.torque.mt0 * s.phi + cfg.torque.mt1 * (1.0 - s.phi.cos());
                 let t = mech.kinetic_energy(s.phi, s.omega);
                 worst = worst.max((w - t).abs() / w);
             }
@@ -27,30 +28,29 @@ fn work_of_the_torque_equals_the_kinetic_energy() {
     }
 }
 
-fn offset_config() -> Config {
-    Config {
-        offset: 0.04,
-        ..Config::paper_max_stiffness()
-    }
+fn offset_config() -> ModelConfig {
+    ModelConfig::paper_max_stiffness()
+        .edited(|r| r.slider.offset = 0.04)
+        .unwrap()
 }
 
 /// A constant command torque with the law switched off: the crank starts
 /// as J(0) φ̈ = M (φ̇ = 0), and the command is reported as applied.
 #[test]
 fn command_torque_drives_the_crank() {
-    let cfg = Config {
-        torque_source: TorqueSource::Command,
-        ..Config::paper_max_stiffness()
-    };
+    let cfg = ModelConfig::paper_max_stiffness()
+        .edited(|r| r.torque.source = TorqueSource::Command)
+        .unwrap();
     let mut sim = Simulator::new(&cfg).unwrap();
     let s = sim.step(0.5).unwrap().clone();
-    let mech = sim.model().mechanism();
+    let model = KedModel::new(&cfg);
+    let mech = model.mechanism();
     let (j0, _) = mech.inertia(&mech.pose(0.0));
     assert!((s.alpha - 0.5 / j0).abs() < 1e-3 * 0.5 / j0);
     assert_eq!(s.torque, 0.5);
     assert_eq!(s.torque_command, 0.5);
     // Law-only ignores commands.
-    let mut law = Simulator::new(&Config::paper_max_stiffness()).unwrap();
+    let mut law = Simulator::new(&ModelConfig::paper_max_stiffness()).unwrap();
     let s = law.step(123.0).unwrap();
     assert_eq!(s.torque_command, 0.0);
 }
@@ -63,13 +63,14 @@ fn command_torque_drives_the_crank() {
 #[test]
 fn generalized_inertia_equals_the_fe_kinetic_energy() {
     for (n_crank, n_rod) in [(1, 2), (3, 8)] {
-        let cfg = Config {
-            n_crank,
-            n_rod,
-            offset: 0.03,
-            ..Config::paper_min_stiffness()
-        };
-        let model = Model::new(&cfg);
+        let cfg = ModelConfig::paper_min_stiffness()
+            .edited(|r| {
+                r.mesh.n_crank = n_crank as i64;
+                r.mesh.n_rod = n_rod as i64;
+                r.slider.offset = 0.03;
+            })
+            .unwrap();
+        let model = KedModel::new(&cfg);
         let mech = model.mechanism();
         for phi in [0.0f64, 0.7, 2.0, 3.5, 5.9] {
             let omega = 1.0;
@@ -99,7 +100,7 @@ fn generalized_inertia_equals_the_fe_kinetic_energy() {
                 let v = [along, across + s1 * w, w, along, across + s2 * w, w];
                 t += 0.5 * dot(&v, &mat6_mul_vec(&mr, &v));
             }
-            t += 0.5 * cfg.slider_mass * mo.xb_dot * mo.xb_dot;
+            t += 0.5 * cfg.slider.mass * mo.xb_dot * mo.xb_dot;
             let (j, _) = mech.inertia(&p);
             assert!(
                 (t - 0.5 * j).abs() < 1e-12 * j,
@@ -117,10 +118,9 @@ fn dot(a: &[f64; 6], b: &[f64; 6]) -> f64 {
 /// Same inputs, bit-identical outputs.
 #[test]
 fn advance_is_repeated_steps_bit_for_bit() {
-    let cfg = Config {
-        torque_source: TorqueSource::LawPlusCommand,
-        ..Config::paper_max_stiffness()
-    };
+    let cfg = ModelConfig::paper_max_stiffness()
+        .edited(|r| r.torque.source = TorqueSource::LawPlusCommand)
+        .unwrap();
     let mut one = Simulator::new(&cfg).unwrap();
     let mut many = Simulator::new(&cfg).unwrap();
     for tick in 0..30u32 {
@@ -133,7 +133,7 @@ fn advance_is_repeated_steps_bit_for_bit() {
         // field; -0.0 == 0.0 aside, no rounding can hide in ==).
         assert_eq!(s, one.state(), "tick {tick}");
     }
-    assert_eq!(many.stats().steps, 3000);
+    assert_eq!(many.counters().steps, 3000);
     // A failing step stops the run; the state is the last good one.
     let before = many.state().clone();
     assert!(many.advance(10, f64::NAN).is_err());
@@ -144,10 +144,9 @@ fn advance_is_repeated_steps_bit_for_bit() {
 
 #[test]
 fn simulation_is_deterministic() {
-    let cfg = Config {
-        torque_source: TorqueSource::LawPlusCommand,
-        ..Config::paper_max_stiffness()
-    };
+    let cfg = ModelConfig::paper_max_stiffness()
+        .edited(|r| r.torque.source = TorqueSource::LawPlusCommand)
+        .unwrap();
     let run = || {
         let mut sim = Simulator::new(&cfg).unwrap();
         for n in 0..5000 {
@@ -175,10 +174,9 @@ fn simulation_is_deterministic() {
 /// Bad torque is refused and the state is kept.
 #[test]
 fn non_finite_torque_is_refused_without_changing_state() {
-    let cfg = Config {
-        torque_source: TorqueSource::Command,
-        ..Config::paper_max_stiffness()
-    };
+    let cfg = ModelConfig::paper_max_stiffness()
+        .edited(|r| r.torque.source = TorqueSource::Command)
+        .unwrap();
     let mut sim = Simulator::new(&cfg).unwrap();
     sim.step(0.1).unwrap();
     let before = sim.state().clone();
@@ -187,7 +185,7 @@ fn non_finite_torque_is_refused_without_changing_state() {
         assert!(err.to_string().contains("not a finite number"), "{err}");
     }
     assert_eq!(sim.state(), &before);
-    assert_eq!(sim.stats().failures, 3);
+    assert_eq!(sim.counters().failures, 3);
     // A torque so large the speed overflows is reported, not turned into NaN.
     let mut sim = Simulator::new(&cfg).unwrap();
     let err = (0..10).find_map(|_| sim.step(1e305).err());

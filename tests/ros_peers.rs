@@ -14,14 +14,14 @@ fn f(v: &serde_json::Value) -> f64 {
 /// Topics, types, stamps, /clock, diagnostics, services and parameters,
 /// seen by rclpy; the custom message decoded with the generated type.
 #[test]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 fn rclpy_sees_topics_services_and_parameters() {
     let _slot = realtime_slot();
     let mut node = start_node(31, &[]);
     let out = run_peer(31, "observe.py", &["0.25"], Duration::from_secs(40));
-    let (code, took) = node.stop(libc::SIGINT, Duration::from_secs(3));
+    let (code, _) = node.stop(libc::SIGINT, STOP_LIMIT);
     let err = node.stderr();
     assert_eq!(code, Some(0), "exit code; stderr:\n{err}");
-    assert!(took < Duration::from_secs(1), "stopped in {took:?}");
     assert!(
         !err.contains("ERROR") && !err.contains("panicked"),
         "stderr:\n{err}"
@@ -136,10 +136,13 @@ fn rclpy_sees_topics_services_and_parameters() {
     assert!(out["step_after_reset"].as_u64().unwrap() < 50_000, "{out}");
 }
 
-/// The HIL use: a PI speed controller in rclpy closes the loop through DDS
-/// in real time (config/hil.yaml: torque from commands only). The crank
-/// must settle within 2 % of 5 rad/s (checked over the last 2 s of a 7 s
-/// run).
+/// The HIL use: a PI speed controller in rclpy closes the loop through
+/// DDS (config/hil.yaml: torque from commands only), in lockstep so that
+/// the run is the same on every machine (tests/peers/pi_speed.py). The
+/// crank must settle within 1.5 % of 5 rad/s over the last 2 s of 7 s of
+/// simulated time: the loop's design holds the inertia ripple to ~1 %
+/// (|1 + L| ≈ 40 at the ripple's 10 rad/s), and the integrator has settled
+/// by then (its zero at 29 rad/s).
 ///
 /// The midspan deflection the controller sees is checked against beam
 /// theory. The rod's rigid-body transverse acceleration is linear along
@@ -148,22 +151,32 @@ fn rclpy_sees_topics_services_and_parameters() {
 /// deflection relative to the chord is the simply supported beam's under
 /// a linear load: w = −5 ρA l⁴ (a_A·n + a_B·n) / (768 EI). On top of it
 /// rings the first mode (238 Hz, ζ = 6.7e-4), which the controller's
-/// torque steps keep exciting by an amount that depends on the timing of
-/// this machine. Two boxcar averages over 5 and 6 periods of that mode
-/// take it out of both the published deflection and the prediction; what
-/// they leave varies at the crank's 0.8 Hz and its harmonics, well below
-/// the mode, where the response is quasi-static to 1e-4. The two agree
-/// to 0.7–1.4 % of the peak here; the bound of 5 % leaves room for the
-/// ringing's residue after the averages, which grows with how hard this
-/// machine's timing makes the controller's torque ring the mode.
+/// torque steps keep exciting. Two boxcar averages over 5 and 6 periods
+/// of that mode take it out of both the published deflection and the
+/// prediction; what they leave varies at the crank's 0.8 Hz and its
+/// harmonics, well below the mode, where the response is quasi-static to
+/// 1e-4. The bound of 5 % leaves room for the ringing's residue after the
+/// averages (measured: ~1 %).
 #[test]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 fn pi_controller_holds_the_speed_through_dds() {
     let _slot = realtime_slot();
     let cfg = repo().join("config/hil.yaml");
-    let mut node = start_node(32, &["node", "--config", cfg.to_str().unwrap()]);
-    let out = run_peer(32, "pi_speed.py", &["5.0", "7.0"], Duration::from_secs(40));
-    let (code, _) = node.stop(libc::SIGINT, Duration::from_secs(3));
+    let mut node = start_node(
+        32,
+        &[
+            "node",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--ros-args",
+            "-p",
+            "node.lockstep:=true",
+        ],
+    );
+    let out = run_peer(32, "pi_speed.py", &["5.0", "7.0"], Duration::from_secs(180));
+    let (code, _) = node.stop(libc::SIGINT, STOP_LIMIT);
     assert_eq!(code, Some(0), "{}", node.stderr());
+    assert!(out["completed"].as_bool().unwrap(), "{out}");
     let (lo, hi) = (f(&out["last_speeds_min"]), f(&out["last_speeds_max"]));
     assert!(
         out["last_count"].as_u64().unwrap() > 500,
@@ -171,13 +184,17 @@ fn pi_controller_holds_the_speed_through_dds() {
         out["last_count"]
     );
     assert!(
-        lo > 5.0 * 0.98 && hi < 5.0 * 1.02,
+        lo > 5.0 * 0.985 && hi < 5.0 * 1.015,
         "speed band {lo} .. {hi} rad/s"
     );
     assert!(out["defl_finite"].as_bool().unwrap());
 
-    let c =
-        flexcrank::Config::from_yaml(&std::fs::read_to_string(&cfg).unwrap(), "flexcrank").unwrap();
+    let c = flexcrank::ros::params::Params::from_yaml(
+        &std::fs::read_to_string(&cfg).unwrap(),
+        "flexcrank",
+    )
+    .unwrap()
+    .model;
     let (r, l) = (c.crank.length, c.rod.length);
     let gain = -5.0 * c.rod.density * c.rod.area * l.powi(4)
         / (768.0 * c.rod.youngs_modulus * c.rod.second_moment);

@@ -2,9 +2,11 @@
 
 use std::path::PathBuf;
 
-use flexcrank::bag;
+use anyhow::Context;
+use flexcrank::bag::{self, BagReader};
+use flexcrank::ros::params::Params;
 
-use super::{load_config, BadInput};
+use super::{load_params, BadInput};
 
 /// Work on recorded bags.
 #[derive(clap::Args, Debug)]
@@ -30,11 +32,12 @@ pub fn run(a: BagArgs) -> anyhow::Result<()> {
             if !dir.is_dir() {
                 return Err(BadInput(format!("{} is not a bag directory", dir.display())).into());
             }
-            let (n, truncated) = bag::recover(&dir).map_err(|e| BadInput(e.to_string()))?;
+            let r = bag::recover(&dir)?;
             println!(
-                "{}: {n} messages kept{}",
+                "{}: {} messages kept{}",
                 dir.display(),
-                if truncated {
+                r.messages,
+                if r.truncated {
                     " (the file was cut short; its torn end was dropped)"
                 } else {
                     ""
@@ -59,30 +62,23 @@ pub struct ReplayArgs {
     config: Option<PathBuf>,
 }
 
-/// Exit code for a replay that diverged.
-pub const EXIT_DIVERGED: u8 = 1;
-
-/// A replay that ran and differed.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct Diverged(pub String);
-
 pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
-    let contents = bag::read(&a.bag, false).map_err(|e| BadInput(e.to_string()))?;
+    let reader = BagReader::open(&a.bag, false)?;
     let config = match &a.config {
-        Some(p) => load_config(p)?,
+        Some(p) => load_params(p)?.model,
         None => {
-            let yaml = contents.config_yaml.as_deref().ok_or_else(|| {
+            let yaml = reader.config_yaml().ok_or_else(|| {
                 BadInput(format!(
                     "{} stores no config; pass --config",
                     a.bag.display()
                 ))
             })?;
-            flexcrank::Config::from_yaml(yaml, "flexcrank")
-                .map_err(|e| BadInput(format!("the config stored in the bag is not valid: {e}")))?
+            Params::from_yaml(yaml, "flexcrank")
+                .context(BadInput("the config stored in the bag is not valid".into()))?
+                .model
         }
     };
-    let report = bag::replay::replay(&contents, &config).map_err(|e| BadInput(e.to_string()))?;
+    let report = flexcrank::replay::replay(reader, &config)?;
     match report.divergence {
         None => {
             println!(
@@ -96,14 +92,13 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        Some(d) => Err(Diverged(format!(
+        Some(d) => anyhow::bail!(
             "diverged at t = {} s in {}: recorded {:e}, replayed {:e} (after {} identical states)",
             d.time,
             d.quantity,
             d.recorded,
             d.replayed,
             report.states - 1
-        ))
-        .into()),
+        ),
     }
 }

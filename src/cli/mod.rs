@@ -1,5 +1,7 @@
-//! Command-line parsing and the offline commands. Anything that touches
-//! files or the terminal lives here, not in the library.
+//! Command-line parsing and the commands. Each error kind maps to its
+//! documented exit code: 2 for input the user must change (arguments,
+//! config, a bag directory or file that cannot be used), 1 for a failure
+//! while running (the solver, I/O, DDS) and for a replay that diverged.
 
 mod bag;
 mod modes;
@@ -9,19 +11,23 @@ mod paper;
 mod plot;
 mod section;
 mod simulate;
+mod table;
 mod tolerance;
 
 use std::path::Path;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use flexcrank::ros::params::Params;
 
-/// Exit code for bad input (config, arguments): the user must change something.
+/// Exit code for bad input: the user must change something.
 const EXIT_BAD_INPUT: u8 = 2;
-/// Exit code for a failure while running (solver error, I/O).
+/// Exit code for a failure while running (solver error, I/O), or a replay
+/// that diverged.
 const EXIT_FAILURE: u8 = 1;
 
-/// An error caused by the user's input, reported with exit code 2.
+/// Marks an error as caused by the user's input (exit code 2); used as
+/// the message itself or as `anyhow` context over the cause.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct BadInput(pub String);
@@ -79,29 +85,87 @@ pub fn run() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("flexcrank: {e:#}");
-            if e.is::<bag::Diverged>() {
-                ExitCode::from(bag::EXIT_DIVERGED)
-            } else if is_bad_input(&e) {
-                ExitCode::from(EXIT_BAD_INPUT)
-            } else {
-                ExitCode::from(EXIT_FAILURE)
-            }
+            ExitCode::from(exit_code(&e))
         }
     }
 }
 
-fn is_bad_input(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.is::<BadInput>()
-            || c.is::<flexcrank::ConfigError>()
-            || c.is::<flexcrank::section::SectionError>()
-    })
+/// The documented exit code of an error: a solver failure is a failure
+/// while running whatever input led to it; otherwise an error anywhere in
+/// the chain that only the user can fix is bad input.
+fn exit_code(e: &anyhow::Error) -> u8 {
+    use flexcrank::bag::BagError;
+    let solver = e
+        .chain()
+        .any(|c| c.is::<flexcrank::StepError>() || c.is::<flexcrank::StartError>());
+    // BadInput is often context over the cause: anyhow finds a context
+    // type through the whole context chain with downcast_ref.
+    let bad_input = e.downcast_ref::<BadInput>().is_some()
+        || e.chain().any(|c| {
+            c.is::<BadInput>()
+                || c.is::<flexcrank::ros::params::ParamsError>()
+                || c.is::<flexcrank::ros::args::ArgsError>()
+                || c.is::<flexcrank::model::InvalidConfig>()
+                || c.is::<flexcrank::section::SectionError>()
+                || c.downcast_ref::<BagError>().is_some_and(|b| {
+                    // An existing bag, a directory that cannot be made, a
+                    // damaged file: the user picks another.
+                    match b {
+                        BagError::Exists(_)
+                        | BagError::Corrupt { .. }
+                        | BagError::Damaged { .. } => true,
+                        BagError::Io { what, .. } => what.starts_with("cannot create"),
+                        _ => false,
+                    }
+                })
+                || c.downcast_ref::<flexcrank::replay::ReplayError>()
+                    .is_some_and(|r| {
+                        matches!(
+                            r,
+                            flexcrank::replay::ReplayError::NoStates
+                                | flexcrank::replay::ReplayError::Decode { .. }
+                        )
+                    })
+        });
+    if !solver && bad_input {
+        EXIT_BAD_INPUT
+    } else {
+        EXIT_FAILURE
+    }
 }
 
-/// Reads and checks a config file for the node `flexcrank`.
-pub fn load_config(path: &Path) -> anyhow::Result<flexcrank::Config> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| BadInput(format!("cannot read config {}: {e}", path.display())))?;
-    flexcrank::Config::from_yaml(&text, "flexcrank")
+/// Reads and checks a parameter file for the node `flexcrank`.
+pub fn load_params(path: &Path) -> anyhow::Result<Params> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        anyhow::Error::new(e).context(BadInput(format!("cannot read config {}", path.display())))
+    })?;
+    Params::from_yaml(&text, "flexcrank")
         .map_err(|e| anyhow::Error::new(e).context(format!("in {}", path.display())))
+}
+
+/// How many solver steps make `seconds` (> 0 unless `zero_ok`), when it is
+/// a whole multiple of `dt`.
+pub fn steps_for(seconds: f64, dt: f64, what: &str, zero_ok: bool) -> Result<u64, BadInput> {
+    if !(seconds.is_finite() && (seconds > 0.0 || zero_ok && seconds == 0.0)) {
+        return Err(BadInput(format!(
+            "{what} {seconds} must be a {} number of seconds",
+            if zero_ok {
+                "finite, non-negative"
+            } else {
+                "positive"
+            }
+        )));
+    }
+    let n = (seconds / dt).round();
+    if (n * dt - seconds).abs() > 1e-9 * seconds.max(dt) {
+        return Err(BadInput(format!(
+            "{what} {seconds} s is not a whole multiple of the solver step dt = {dt} s"
+        )));
+    }
+    if n > 1e12 {
+        return Err(BadInput(format!(
+            "{what} {seconds} s is too many steps of {dt} s"
+        )));
+    }
+    Ok(n as u64)
 }

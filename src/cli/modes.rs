@@ -2,10 +2,10 @@
 
 use std::path::PathBuf;
 
-use flexcrank::sim::Model;
+use flexcrank::model::modal_analysis;
 use flexcrank::solver::modes::damping_ratios;
 
-use super::{load_config, BadInput};
+use super::{load_params, BadInput};
 
 /// Natural frequencies and mode shapes of the mechanism's elastic system
 /// (crank and rod with the joint constraints of the paper's eq. 12) frozen
@@ -37,20 +37,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !a.angle.is_finite() {
         return Err(BadInput(format!("--angle {} is not a finite number", a.angle)).into());
     }
-    let config = load_config(&a.config)?;
-    let model = Model::new(&config);
-    let mut modes = model.modes(a.angle)?;
+    let config = load_params(&a.config)?.model;
+    let analysis = modal_analysis(&config, a.angle)?;
+    let damping = analysis.damping;
+    let mut modes = analysis.modes;
     if let Some(n) = a.count {
         if n == 0 {
             return Err(BadInput("--count must be at least 1".into()).into());
         }
         modes.truncate(n);
     }
-    let zetas = damping_ratios(&modes, model.damping());
-    let names = model.mesh().dof_names();
+    let zetas = damping_ratios(&modes, damping);
+    let names = &analysis.dof_names;
     if a.json {
         let out = serde_json::json!({
             "angle_rad": a.angle,
+            "rigid_modes_dropped": analysis.rigid_modes_dropped,
             "frequencies_hz": modes.iter().map(|m| m.frequency_hz).collect::<Vec<_>>(),
             "damping_ratios": zetas,
             "dof_names": names,
@@ -61,9 +63,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     println!(
         "natural modes at crank angle {} rad (alpha = {} 1/s, beta = {} s)",
-        a.angle,
-        model.damping().alpha,
-        model.damping().beta
+        a.angle, damping.alpha, damping.beta
     );
     println!("{:>4} {:>14} {:>12}", "mode", "frequency Hz", "zeta");
     for (i, (m, z)) in modes.iter().zip(&zetas).enumerate() {

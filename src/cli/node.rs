@@ -3,10 +3,10 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use flexcrank::config::DEFAULT_YAML;
 use flexcrank::ros::args::{parse_ros_args, Names};
 use flexcrank::ros::node::{self, NodeSettings};
-use flexcrank::ros::params::{declared_parameters, merged_config};
+use flexcrank::ros::params::{merged, DEFAULT_YAML};
+use flexcrank::ros::recorder::RecordSettings;
 
 use super::BadInput;
 
@@ -83,21 +83,24 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .into());
         }
     }
-    let ros = parse_ros_args(&a.ros_args).map_err(|e| BadInput(e.to_string()))?;
+    let ros = parse_ros_args(&a.ros_args)?;
     init_logging(ros.log_level.as_deref());
     let names = Names::new("flexcrank", &ros);
+    let read = |path: &std::path::Path, what: &str| {
+        std::fs::read_to_string(path).map_err(|e| {
+            anyhow::Error::new(e)
+                .context(BadInput(format!("cannot read {what} {}", path.display())))
+        })
+    };
     let base = match &a.config {
-        Some(p) => std::fs::read_to_string(p)
-            .map_err(|e| BadInput(format!("cannot read config {}: {e}", p.display())))?,
+        Some(p) => read(p, "config")?,
         None => DEFAULT_YAML.to_string(),
     };
     let mut files = Vec::new();
     for f in &ros.params_files {
-        let text = std::fs::read_to_string(f)
-            .map_err(|e| BadInput(format!("cannot read --params-file {f}: {e}")))?;
-        files.push((f.clone(), text));
+        files.push((f.clone(), read(f.as_ref(), "--params-file")?));
     }
-    let config = merged_config(&base, &files, &ros.params, &names.fqn()).map_err(|e| {
+    let params = merged(&base, &files, &ros.params, &names.fqn()).map_err(|e| {
         let from = a
             .config
             .as_ref()
@@ -108,21 +111,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     })?;
     if let Some(dir) = &a.record {
         if !a.overwrite && flexcrank::bag::holds_bag(dir) {
-            return Err(BadInput(flexcrank::bag::BagError::Exists(dir.clone()).to_string()).into());
+            return Err(flexcrank::bag::BagError::Exists(dir.clone()).into());
         }
     }
     let settings = NodeSettings {
-        record: a
-            .record
-            .as_ref()
-            .map(|dir| flexcrank::ros::recorder::RecordSettings {
-                dir: dir.clone(),
-                overwrite: a.overwrite,
-                zstd: !a.no_compression,
-            }),
-        config_yaml: flexcrank::ros::params::config_yaml(&config),
-        parameters: declared_parameters(&config),
-        config,
+        record: a.record.as_ref().map(|dir| RecordSettings {
+            dir: dir.clone(),
+            overwrite: a.overwrite,
+            zstd: !a.no_compression,
+        }),
+        params,
         names,
         domain_id: domain_id()?,
         localhost_only: localhost_only(),

@@ -12,21 +12,7 @@ use anyhow::Context;
 use flexcrank::State;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-/// The temporary name a file is written under before it is renamed.
-pub fn partial_path(dest: &Path) -> PathBuf {
-    let mut tmp = dest.as_os_str().to_owned();
-    tmp.push(".partial");
-    PathBuf::from(tmp)
-}
-
-/// Writes `bytes` to `dest` through a temporary file and a rename, so a
-/// reader sees the old file or the whole new one, never a torn one.
-pub fn write_atomic(dest: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = partial_path(dest);
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, dest)
-        .with_context(|| format!("cannot rename {} to {}", tmp.display(), dest.display()))
-}
+pub use flexcrank::files::{partial_path, write_atomic};
 
 /// Writes `v` as the shortest text that parses back to the same bits:
 /// plain decimals for moderate magnitudes, exponent form for small or

@@ -4,15 +4,16 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use flexcrank::sim::Model;
-use flexcrank::study::{self, RunSummary, Table1Row};
-use flexcrank::Config;
+use flexcrank::model::modal_analysis;
+use flexcrank::study::paper::{table1, Table1Row};
+use flexcrank::study::{self, RunSummary};
+use flexcrank::ModelConfig;
 use plotters::style::RGBColor;
 
 use super::output::{write_atomic, CsvOut, ProgressGroup};
 use super::plot::{save, Figure, LineFigure, Series};
-use super::simulate::steps_for;
-use super::BadInput;
+use super::steps_for;
+use super::table::Table;
 
 /// Reproduces the paper: Table 1 recomputed from ISO 286 beside the printed
 /// values, both stiffness cases simulated (the presets
@@ -36,7 +37,7 @@ pub struct Args {
 struct Case {
     name: &'static str,
     label: &'static str,
-    config: Config,
+    config: ModelConfig,
     color: RGBColor,
     /// (t, mid_defl in µm) every step.
     trace: Vec<(f64, f64)>,
@@ -49,21 +50,20 @@ const BLUE: RGBColor = RGBColor(31, 90, 180);
 const RED: RGBColor = RGBColor(200, 40, 40);
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    if !(a.duration.is_finite() && a.duration > 0.0) {
-        return Err(BadInput(format!(
-            "--duration {} must be a positive number of seconds",
-            a.duration
-        ))
-        .into());
-    }
+    let steps = steps_for(
+        a.duration,
+        ModelConfig::paper_max_stiffness().dt,
+        "--duration",
+        false,
+    )?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create output directory {}", a.out.display()))?;
-    let table = study::table1()?;
+    let table = table1()?;
     let mut cases = [
         Case {
             name: "max-stiffness",
             label: "maximal stiffness (wall 3.00 mm)",
-            config: Config::paper_max_stiffness(),
+            config: ModelConfig::paper_max_stiffness(),
             color: BLUE,
             trace: Vec::new(),
             angle: Vec::new(),
@@ -72,14 +72,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Case {
             name: "min-stiffness",
             label: "minimal stiffness (wall 2.87 mm)",
-            config: Config::paper_min_stiffness(),
+            config: ModelConfig::paper_min_stiffness(),
             color: RED,
             trace: Vec::new(),
             angle: Vec::new(),
             summary: None,
         },
     ];
-    let steps = steps_for(a.duration, cases[0].config.dt, "--duration")?;
     let group = ProgressGroup::new();
     std::thread::scope(|scope| -> anyhow::Result<()> {
         let handles: Vec<_> = cases
@@ -201,26 +200,33 @@ fn figures(dir: &Path, cases: &[Case]) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 fn table1_csv(rows: &[Table1Row]) -> String {
-    let mut s = String::from(
-        "section,outer_diameter_mm,inner_diameter_mm,wall_mm,area_m2,second_moment_m4,paper_area_m2,paper_second_moment_m4,area_rel_diff,second_moment_rel_diff\n",
-    );
+    let mut t = Table::new(&[
+        "section",
+        "outer_diameter_mm",
+        "inner_diameter_mm",
+        "wall_mm",
+        "area_m2",
+        "second_moment_m4",
+        "paper_area_m2",
+        "paper_second_moment_m4",
+        "area_rel_diff",
+        "second_moment_rel_diff",
+    ]);
     for r in rows {
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e}",
-            r.name,
-            r.tube.outer_diameter_mm,
-            r.tube.inner_diameter_mm,
-            r.tube.wall_mm,
-            r.tube.area_m2,
-            r.tube.second_moment_m4,
-            r.paper.0,
-            r.paper.1,
-            r.rel_diff.0,
-            r.rel_diff.1
-        );
+        t.row(&[
+            r.name.to_string(),
+            r.tube.outer_diameter_mm.to_string(),
+            r.tube.inner_diameter_mm.to_string(),
+            r.tube.wall_mm.to_string(),
+            format!("{:e}", r.tube.area_m2),
+            format!("{:e}", r.tube.second_moment_m4),
+            format!("{:e}", r.paper.0),
+            format!("{:e}", r.paper.1),
+            format!("{:e}", r.rel_diff.0),
+            format!("{:e}", r.rel_diff.1),
+        ]);
     }
-    s
+    t.csv()
 }
 
 fn summary_md(
@@ -229,101 +235,91 @@ fn summary_md(
     duration: f64,
     files: &[PathBuf],
 ) -> anyhow::Result<String> {
-    let mut s = String::new();
-    let _ = writeln!(s, "# The paper reproduced: Table 1 and Figure 3\n");
-    let _ = writeln!(
-        s,
-        "## Table 1 recomputed (ISO 286: Ø16 IT11 outside, Ø10 IT12 inside)\n"
-    );
-    let _ = writeln!(
-        s,
-        "| section | outer mm | inner mm | wall mm | A m² (computed) | A m² (Table 1) | ΔA | I m⁴ (computed) | I m⁴ (Table 1) | ΔI | diameters |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut t1 = Table::new(&[
+        "section",
+        "outer mm",
+        "inner mm",
+        "wall mm",
+        "A m² (computed)",
+        "A m² (Table 1)",
+        "ΔA",
+        "I m⁴ (computed)",
+        "I m⁴ (Table 1)",
+        "ΔI",
+        "diameters",
+    ]);
     for r in table {
-        let _ = writeln!(
-            s,
-            "| {} | {:.3} | {:.3} | {:.3} | {:.4e} | {:.3e} | {:+.2} % | {:.4e} | {:.3e} | {:+.2} % | {} |",
-            r.name,
-            r.tube.outer_diameter_mm,
-            r.tube.inner_diameter_mm,
-            r.tube.wall_mm,
-            r.tube.area_m2,
-            r.paper.0,
-            100.0 * r.rel_diff.0,
-            r.tube.second_moment_m4,
-            r.paper.1,
-            100.0 * r.rel_diff.1,
-            r.note
-        );
+        t1.row(&[
+            r.name.to_string(),
+            format!("{:.3}", r.tube.outer_diameter_mm),
+            format!("{:.3}", r.tube.inner_diameter_mm),
+            format!("{:.3}", r.tube.wall_mm),
+            format!("{:.4e}", r.tube.area_m2),
+            format!("{:.3e}", r.paper.0),
+            format!("{:+.2} %", 100.0 * r.rel_diff.0),
+            format!("{:.4e}", r.tube.second_moment_m4),
+            format!("{:.3e}", r.paper.1),
+            format!("{:+.2} %", 100.0 * r.rel_diff.1),
+            r.note.to_string(),
+        ]);
     }
-    let _ = writeln!(
-        s,
-        "\nThe simulations use Table 1's printed values (the presets), as the paper did.\n"
-    );
-    let _ = writeln!(
-        s,
-        "## Response over {duration} s (Δt = {:e} s, every step)\n",
-        cases[0].config.dt
-    );
-    let _ = writeln!(s, "| case | peak abs(mid_defl) µm | at t s | crank speed at end rad/s | max crank speed rad/s | crank angle at end rad |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let mut runs = Table::new(&[
+        "case",
+        "peak abs(mid_defl) µm",
+        "at t s",
+        "crank speed at end rad/s",
+        "max crank speed rad/s",
+        "crank angle at end rad",
+    ]);
     let mut peaks = Vec::new();
     for c in cases {
         let r = c.summary.context("a case did not run")?;
         peaks.push(r.peak_mid_defl);
-        let _ = writeln!(
-            s,
-            "| {} | {:.4} | {:.5} | {:.3} | {:.3} | {:.3} |",
-            c.name,
-            r.peak_mid_defl * 1e6,
-            r.t_peak,
-            r.omega_end,
-            r.omega_max,
-            r.phi_end
-        );
+        runs.row(&[
+            c.name.to_string(),
+            format!("{:.4}", r.peak_mid_defl * 1e6),
+            format!("{:.5}", r.t_peak),
+            format!("{:.3}", r.omega_end),
+            format!("{:.3}", r.omega_max),
+            format!("{:.3}", r.phi_end),
+        ]);
     }
-    let _ = writeln!(
-        s,
-        "\nPeak ratio, min-stiffness / max-stiffness: {:.4}\n",
-        peaks[1] / peaks[0]
-    );
-    let _ = writeln!(
-        s,
-        "## Natural frequencies at φ = 0 and the damping ratio β gives them\n"
-    );
-    let _ = writeln!(
-        s,
-        "ζ = α/(2ω) + βω/2 with α = {} 1/s, β = {} s.\n",
-        cases[0].config.damping_alpha, cases[0].config.damping_beta
-    );
-    let _ = writeln!(
-        s,
-        "| mode | {} Hz | ζ | {} Hz | ζ |",
-        cases[0].name, cases[1].name
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|");
-    let modes: Vec<_> = cases
+    let modal: Vec<_> = cases
         .iter()
-        .map(|c| {
-            let m = Model::new(&c.config);
-            m.modes(0.0).map(|v| (v, m.damping()))
-        })
+        .map(|c| modal_analysis(&c.config, 0.0))
         .collect::<Result<_, _>>()?;
-    for i in 0..4.min(modes[0].0.len()) {
-        let row: Vec<String> = modes
-            .iter()
-            .map(|(m, d)| {
-                format!(
-                    "{:.2} | {:.3e}",
-                    m[i].frequency_hz,
-                    d.damping_ratio(m[i].omega)
-                )
-            })
-            .collect();
-        let _ = writeln!(s, "| {} | {} |", i + 1, row.join(" | "));
+    let mut modes = Table::new(&[
+        "mode".to_string(),
+        format!("{} Hz", cases[0].name),
+        "ζ".into(),
+        format!("{} Hz", cases[1].name),
+        "ζ".into(),
+    ]);
+    for i in 0..4.min(modal[0].modes.len()) {
+        let mut row = vec![(i + 1).to_string()];
+        for m in &modal {
+            row.push(format!("{:.2}", m.modes[i].frequency_hz));
+            row.push(format!("{:.3e}", m.damping.damping_ratio(m.modes[i].omega)));
+        }
+        modes.row(&row);
     }
-    let _ = writeln!(s, "\n## Files\n");
+    let dt = cases[0].config.dt;
+    let (alpha, beta) = (cases[0].config.damping.alpha, cases[0].config.damping.beta);
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "# The paper reproduced: Table 1 and Figure 3\n\n\
+         ## Table 1 recomputed (ISO 286: Ø16 IT11 outside, Ø10 IT12 inside)\n\n{}\n\
+         The simulations use Table 1's printed values (the presets), as the paper did.\n\n\
+         ## Response over {duration} s (Δt = {dt:e} s, every step)\n\n{}\n\
+         Peak ratio, min-stiffness / max-stiffness: {:.4}\n\n\
+         ## Natural frequencies at φ = 0 and the damping ratio β gives them\n\n\
+         ζ = α/(2ω) + βω/2 with α = {alpha} 1/s, β = {beta} s.\n\n{}\n## Files\n\n",
+        t1.markdown(),
+        runs.markdown(),
+        peaks[1] / peaks[0],
+        modes.markdown(),
+    );
     for f in files {
         let name = f
             .file_name()

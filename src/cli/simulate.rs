@@ -3,10 +3,17 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use flexcrank::Simulator;
+use flexcrank::bag::BagWriter;
+use flexcrank::ros::args::{Names, RosArgs};
+use flexcrank::ros::convert::{joint_state, mechanism_state, StateContext};
+use flexcrank::ros::msgs::{encode, Clock, Time};
+use flexcrank::ros::params::Params;
+use flexcrank::ros::ticker::Status;
+use flexcrank::ros::topics::{Topic, TOPICS};
+use flexcrank::{Simulator, State};
 
 use super::output::{CsvOut, Progress};
-use super::{load_config, BadInput};
+use super::{load_params, steps_for};
 
 /// Runs the mechanism for a given time and writes the response to CSV.
 ///
@@ -42,118 +49,82 @@ pub struct Args {
     no_compression: bool,
 }
 
-/// The topics `simulate --bag` records, as the node names them by default.
+/// What `simulate --bag` records: the node's per-tick topics under their
+/// default names, at every control tick, with simulation time as log time.
 struct SimBag {
-    w: flexcrank::bag::BagWriter,
+    w: BagWriter,
     every: u64,
-    dof_names: Vec<String>,
-    nodes: Vec<(flexcrank::fem::mesh::Link, usize, f64)>,
-    source: flexcrank::TorqueSource,
+    /// (table topic, bag index), in the order they are written each tick.
+    topics: Vec<(Topic, usize)>,
+    cx: StateContext,
 }
 
 impl SimBag {
-    fn create(
-        a: &Args,
-        sim: &Simulator,
-        config: &flexcrank::Config,
-    ) -> anyhow::Result<Option<Self>> {
+    fn create(a: &Args, sim: &Simulator, params: &Params) -> anyhow::Result<Option<Self>> {
         let Some(dir) = &a.bag else { return Ok(None) };
-        let yaml = flexcrank::ros::params::config_yaml(config);
-        let mut w = flexcrank::bag::BagWriter::create(dir, a.overwrite, !a.no_compression, &yaml)
-            .map_err(|e| BadInput(e.to_string()))?;
-        let depth = config.node.qos_depth;
-        for (name, ty) in [
-            ("/joint_states", "sensor_msgs/msg/JointState"),
-            ("/mechanism_state", "flexcrank_msgs/msg/MechanismState"),
-            ("/clock", "rosgraph_msgs/msg/Clock"),
-        ] {
-            w.add_topic(flexcrank::bag::TopicInfo::new(name, ty, true, depth))?;
+        let mut w = BagWriter::create(dir, a.overwrite, !a.no_compression, &params.to_yaml())?;
+        let names = Names::new("flexcrank", &RosArgs::default());
+        let mut topics = Vec::new();
+        for spec in TOPICS.iter().filter(|s| s.per_tick) {
+            let index = w.add_topic(spec.bag_topic(&spec.resolve(&names), params.node.depth()))?;
+            topics.push((spec.topic, index));
         }
         Ok(Some(SimBag {
             w,
-            every: config.node.steps_per_tick,
-            dof_names: sim.dof_names().to_vec(),
-            nodes: sim
-                .node_info()
-                .iter()
-                .map(|n| (n.link, n.number, n.s))
-                .collect(),
-            source: config.torque_source,
+            every: params.node.steps_per_tick(),
+            topics,
+            cx: StateContext {
+                dof_names: sim.dof_names().to_vec(),
+                nodes: sim.node_info().to_vec(),
+                source: params.model.torque.source,
+            },
         }))
     }
 
-    fn tick(&mut self, st: &flexcrank::State) -> anyhow::Result<()> {
-        use flexcrank::ros::{msgs, node, ticker};
-        let snap = ticker::Snapshot {
-            state: st.clone(),
-            status: ticker::Status::Running,
-            message: String::new(),
-            produced: std::time::Instant::now(),
-        };
-        let stamp = msgs::Time::from_seconds(st.time);
+    fn tick(&mut self, st: &State) -> anyhow::Result<()> {
+        let stamp = Time::from_seconds(st.time);
         let t = stamp.nanos() as u64;
-        let js =
-            flexcrank::bag::cdr(&node::joint_state(&snap, stamp)).map_err(anyhow::Error::msg)?;
-        let ms = flexcrank::bag::cdr(&node::mechanism_state(
-            &snap,
-            stamp,
-            &self.dof_names,
-            &self.nodes,
-            self.source,
-        ))
-        .map_err(anyhow::Error::msg)?;
-        let ck = flexcrank::bag::cdr(&msgs::Clock { clock: stamp }).map_err(anyhow::Error::msg)?;
-        self.w.write(0, t, t, &js)?;
-        self.w.write(1, t, t, &ms)?;
-        self.w.write(2, t, t, &ck)?;
+        for &(topic, index) in &self.topics {
+            let data = match topic {
+                Topic::JointStates => encode(&joint_state(st, stamp))?,
+                Topic::MechanismState => {
+                    encode(&mechanism_state(st, Status::Running, "", stamp, &self.cx))?
+                }
+                Topic::Clock => encode(&Clock { clock: stamp })?,
+                other => unreachable!("{other:?} is not a per-tick topic"),
+            };
+            self.w.write(index, t, t, &data)?;
+        }
         Ok(())
     }
 }
 
-/// How many solver steps make `seconds`, when it is a whole multiple of `dt`.
-pub fn steps_for(seconds: f64, dt: f64, what: &str) -> Result<u64, BadInput> {
-    if !(seconds.is_finite() && seconds >= 0.0) {
-        return Err(BadInput(format!(
-            "{what} {seconds} must be a finite number >= 0"
-        )));
-    }
-    let n = (seconds / dt).round();
-    if (n * dt - seconds).abs() > 1e-9 * seconds.max(dt) {
-        return Err(BadInput(format!(
-            "{what} {seconds} s is not a whole multiple of the solver step dt = {dt} s"
-        )));
-    }
-    if n > 1e12 {
-        return Err(BadInput(format!(
-            "{what} {seconds} s is too many steps of {dt} s"
-        )));
-    }
-    Ok(n as u64)
-}
-
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let config = load_config(&a.config)?;
-    let dt = config.dt;
-    if !(a.duration.is_finite() && a.duration > 0.0) {
-        return Err(BadInput(format!(
-            "--duration {} must be a positive number of seconds",
-            a.duration
-        ))
-        .into());
-    }
-    let total = steps_for(a.duration, dt, "--duration")?;
-    let every = if a.sample_interval == 0.0 {
-        1
-    } else {
-        steps_for(a.sample_interval, dt, "--sample-interval")?.max(1)
-    };
-    let mut sim = Simulator::new(&config).context("cannot start the simulator")?;
-    let mut bag = SimBag::create(&a, &sim, &config)?;
+    let params = load_params(&a.config)?;
+    let dt = params.model.dt;
+    let total = steps_for(a.duration, dt, "--duration", false)?;
+    let every = steps_for(a.sample_interval, dt, "--sample-interval", true)?.max(1);
+    let mut sim = Simulator::new(&params.model).context("cannot start the simulator")?;
+    let mut bag = SimBag::create(&a, &sim, &params)?;
     let mut out = CsvOut::create(&a.output, sim.dof_names())?;
     out.row(sim.state())?;
     let bar = Progress::new(total);
-    for n in 1..=total {
-        let st = sim.step(0.0)?;
+    let tick = bag.as_ref().map_or(u64::MAX, |b| b.every);
+    // Advance from event to event (a CSV row, a bag tick, the end): the
+    // outputs are filled only there, and the dynamics are bit for bit
+    // those of stepping one by one.
+    let mut n = 0;
+    while n < total {
+        let next = [
+            (n / every + 1) * every,
+            (n / tick).saturating_add(1).saturating_mul(tick),
+            total,
+        ]
+        .into_iter()
+        .min()
+        .unwrap_or(total);
+        let st = sim.advance(next - n, 0.0)?;
+        n = next;
         if n % every == 0 || n == total {
             out.row(st)?;
         }
@@ -162,9 +133,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 b.tick(st)?;
             }
         }
-        if n % 1000 == 0 {
-            bar.set(n);
-        }
+        bar.set(n);
     }
     bar.finish();
     out.finish()?;
@@ -176,7 +145,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "flexcrank: {} steps of {} s, {} rows written to {}",
         total,
         dt,
-        total / every + 1,
+        total / every + 1 + u64::from(total % every != 0),
         a.output.display()
     );
     Ok(())

@@ -7,12 +7,15 @@ use std::sync::Mutex;
 
 use anyhow::Context;
 use flexcrank::section::{Grade, Tube, TubeSpec};
-use flexcrank::study::{self, Distribution, Draw, Stats};
+use flexcrank::stats::{summarize, Summary};
+use flexcrank::study::tolerance::{draw_tubes, sensitivity, with_rod_tube, Distribution, Draw};
+use flexcrank::study::{self};
+use flexcrank::ModelConfig;
 
 use super::output::{write_atomic, Progress};
 use super::plot::{save, Figure, HistFigure};
-use super::simulate::steps_for;
-use super::{load_config, BadInput};
+use super::table::Table;
+use super::{load_params, steps_for, BadInput};
 
 /// Across the whole tolerance band of the connecting rod (a tube), which
 /// deviation matters and how much: draws the tube's outer and inner
@@ -76,15 +79,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.samples == 0 {
         return Err(BadInput("--samples must be at least 1".into()).into());
     }
-    if !(a.duration.is_finite() && a.duration > 0.0) {
-        return Err(BadInput(format!(
-            "--duration {} must be a positive number of seconds",
-            a.duration
-        ))
-        .into());
-    }
-    let config = load_config(&a.config)?;
-    let steps = steps_for(a.duration, config.dt, "--duration")?;
+    let config = load_params(&a.config)?.model;
+    let steps = steps_for(a.duration, config.dt, "--duration", false)?;
     let spec = TubeSpec {
         outer_mm: a.outer_diameter,
         inner_mm: a.inner_diameter,
@@ -96,7 +92,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         DistArg::Uniform => Distribution::Uniform,
         DistArg::Normal => Distribution::TruncatedNormal,
     };
-    let draws = study::draw_tubes(&spec, a.samples, a.seed, dist)?;
+    let draws = draw_tubes(&spec, a.samples, a.seed, dist)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create output directory {}", a.out.display()))?;
 
@@ -131,54 +127,66 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         outcomes.push(r.with_context(|| format!("sample {i} ({:?})", draws[i]))?);
     }
 
-    let mut csv = String::from(
-        "sample,outer_diameter_mm,inner_diameter_mm,wall_mm,area_m2,second_moment_m4,peak_mid_defl_m,t_peak_s,f1_hz\n",
-    );
+    let mut csv = Table::new(&[
+        "sample",
+        "outer_diameter_mm",
+        "inner_diameter_mm",
+        "wall_mm",
+        "area_m2",
+        "second_moment_m4",
+        "peak_mid_defl_m",
+        "t_peak_s",
+        "f1_hz",
+    ]);
     for (i, o) in outcomes.iter().enumerate() {
-        let _ = writeln!(
-            csv,
-            "{i},{},{},{},{:e},{:e},{:e},{},{}",
-            o.tube.outer_diameter_mm,
-            o.tube.inner_diameter_mm,
-            o.tube.wall_mm,
-            o.tube.area_m2,
-            o.tube.second_moment_m4,
-            o.peak,
-            o.t_peak,
-            o.f1
-        );
+        csv.row(&[
+            i.to_string(),
+            o.tube.outer_diameter_mm.to_string(),
+            o.tube.inner_diameter_mm.to_string(),
+            o.tube.wall_mm.to_string(),
+            format!("{:e}", o.tube.area_m2),
+            format!("{:e}", o.tube.second_moment_m4),
+            format!("{:e}", o.peak),
+            o.t_peak.to_string(),
+            o.f1.to_string(),
+        ]);
     }
+    let csv = csv.csv();
     write_atomic(&a.out.join("samples.csv"), csv.as_bytes())?;
     let peaks_um: Vec<f64> = outcomes.iter().map(|o| o.peak * 1e6).collect();
     let f1: Vec<f64> = outcomes.iter().map(|o| o.f1).collect();
     let bins = (draws.len() as f64).sqrt().ceil().clamp(5.0, 40.0) as usize;
-    save(
-        &a.out.join("hist_peak"),
-        &Figure::Hist(HistFigure {
-            title: "Peak rod midspan deflection across the tolerance band",
-            x_label: "peak |mid_defl|, µm",
-            values: &peaks_um,
+    for (stem, title, x_label, values) in [
+        (
+            "hist_peak",
+            "Peak rod midspan deflection across the tolerance band",
+            "peak |mid_defl|, µm",
+            &peaks_um,
+        ),
+        (
+            "hist_f1",
+            "First natural frequency (φ = 0) across the tolerance band",
+            "f1, Hz",
+            &f1,
+        ),
+    ] {
+        let fig = HistFigure {
+            title,
+            x_label,
+            values,
             bins,
-        }),
-    )?;
-    save(
-        &a.out.join("hist_f1"),
-        &Figure::Hist(HistFigure {
-            title: "First natural frequency (φ = 0) across the tolerance band",
-            x_label: "f1, Hz",
-            values: &f1,
-            bins,
-        }),
-    )?;
+        };
+        save(&a.out.join(stem), &Figure::Hist(fig))?;
+    }
     let md = summary(&a, &spec, &bands, &draws, &peaks_um, &f1)?;
     write_atomic(&a.out.join("summary.md"), md.as_bytes())?;
     print!("{md}");
     Ok(())
 }
 
-fn sample(config: &flexcrank::Config, d: &Draw, steps: u64) -> anyhow::Result<Outcome> {
+fn sample(config: &ModelConfig, d: &Draw, steps: u64) -> anyhow::Result<Outcome> {
     let tube = Tube::new(d.outer_mm, d.inner_mm)?;
-    let cfg = study::with_rod_tube(config, &tube);
+    let cfg = with_rod_tube(config, &tube)?;
     let r = study::run(&cfg, steps, |_| {})?;
     Ok(Outcome {
         tube,
@@ -188,11 +196,14 @@ fn sample(config: &flexcrank::Config, d: &Draw, steps: u64) -> anyhow::Result<Ou
     })
 }
 
-fn stats_row(name: &str, unit: &str, s: &Stats) -> String {
-    format!(
-        "| {name} ({unit}) | {:.5} | {:.5} | {:.5} | {:.5} | {:.5} | {:.5} | {:.5} |",
-        s.min, s.p5, s.p50, s.p95, s.max, s.mean, s.std
-    )
+fn stats_row(name: &str, unit: &str, s: &Summary) -> Vec<String> {
+    let mut row = vec![format!("{name} ({unit})")];
+    row.extend(
+        [s.min, s.p5, s.p50, s.p95, s.max, s.mean, s.std]
+            .iter()
+            .map(|v| format!("{v:.5}")),
+    );
+    row
 }
 
 fn summary(
@@ -205,61 +216,58 @@ fn summary(
 ) -> anyhow::Result<String> {
     let (o_lo, o_hi) = spec.outer_band_mm()?;
     let (i_lo, i_hi) = spec.inner_band_mm()?;
+    let mut dist = Table::new(&["quantity", "min", "p5", "p50", "p95", "max", "mean", "std"]);
+    dist.row(&stats_row("peak abs(mid_defl)", "µm", &summarize(peaks_um)));
+    dist.row(&stats_row("f1", "Hz", &summarize(f1)));
+    let mut sens = Table::new(&[
+        "quantity",
+        "∂/∂D (outer), per mm",
+        "over the outer band",
+        "∂/∂d (inner), per mm",
+        "over the inner band",
+        "R²",
+    ]);
+    for (name, unit, y) in [("peak abs(mid_defl)", "µm", peaks_um), ("f1", "Hz", f1)] {
+        match sensitivity(draws, y) {
+            Some(fit) => sens.row(&[
+                name.to_string(),
+                format!("{:+.4} {unit}/mm", fit.outer),
+                format!("{:+.4} {unit}", fit.outer * (o_hi - o_lo)),
+                format!("{:+.4} {unit}/mm", fit.inner),
+                format!("{:+.4} {unit}", fit.inner * (i_hi - i_lo)),
+                format!("{:.4}", fit.r2),
+            ]),
+            None => sens.row(&[name, "–", "–", "–", "–", "(fewer than 4 samples)"]),
+        };
+    }
     let mut s = String::new();
-    let _ = writeln!(s, "# Tolerance study of the connecting rod\n");
-    let _ = writeln!(
+    let _ = write!(
         s,
-        "Config {}, {} samples, seed {}, {:?} distribution, {} s per sample.\n",
+        "# Tolerance study of the connecting rod\n\n\
+         Config {}, {} samples, seed {}, {:?} distribution, {} s per sample.\n\n\
+         Outer Ø{} h ({}): {:.3} .. {:.3} mm; inner Ø{} H ({}): {:.3} .. {:.3} mm; walls {:.3} .. {:.3} mm.\n\n\
+         {}\n## Sensitivity (least squares, y ≈ b0 + b_o·D + b_i·d)\n\n{}\n\
+         R² near 1 means the quantity is linear in the diameters over the band; a low R² means \
+         the sampled response is not (the peak over a run also depends on the crank's speed \
+         history, which the rod's mass changes).\n\n\
+         ![peak](hist_peak.png) ![f1](hist_f1.png)\n",
         a.config.display(),
         draws.len(),
         a.seed,
         a.distribution,
-        a.duration
+        a.duration,
+        spec.outer_mm,
+        spec.outer_grade,
+        o_lo,
+        o_hi,
+        spec.inner_mm,
+        spec.inner_grade,
+        i_lo,
+        i_hi,
+        bands.min_stiffness.wall_mm,
+        bands.max_stiffness.wall_mm,
+        dist.markdown(),
+        sens.markdown(),
     );
-    let _ = writeln!(
-        s,
-        "Outer Ø{} h ({}): {:.3} .. {:.3} mm; inner Ø{} H ({}): {:.3} .. {:.3} mm; walls {:.3} .. {:.3} mm.\n",
-        spec.outer_mm, spec.outer_grade, o_lo, o_hi, spec.inner_mm, spec.inner_grade, i_lo, i_hi,
-        bands.min_stiffness.wall_mm, bands.max_stiffness.wall_mm
-    );
-    let _ = writeln!(s, "| quantity | min | p5 | p50 | p95 | max | mean | std |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    let _ = writeln!(
-        s,
-        "{}",
-        stats_row("peak abs(mid_defl)", "µm", &study::stats(peaks_um))
-    );
-    let _ = writeln!(s, "{}", stats_row("f1", "Hz", &study::stats(f1)));
-    let _ = writeln!(
-        s,
-        "\n## Sensitivity (least squares, y ≈ b0 + b_o·D + b_i·d)\n"
-    );
-    let _ = writeln!(s, "| quantity | ∂/∂D (outer), per mm | over the outer band | ∂/∂d (inner), per mm | over the inner band | R² |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|");
-    for (name, unit, y) in [("peak abs(mid_defl)", "µm", peaks_um), ("f1", "Hz", f1)] {
-        match study::sensitivity(draws, y) {
-            Some(fit) => {
-                let _ = writeln!(
-                    s,
-                    "| {name} | {:+.4} {unit}/mm | {:+.4} {unit} | {:+.4} {unit}/mm | {:+.4} {unit} | {:.4} |",
-                    fit.outer,
-                    fit.outer * (o_hi - o_lo),
-                    fit.inner,
-                    fit.inner * (i_hi - i_lo),
-                    fit.r2
-                );
-            }
-            None => {
-                let _ = writeln!(s, "| {name} | – | – | – | – | (fewer than 4 samples) |");
-            }
-        }
-    }
-    let _ = writeln!(
-        s,
-        "\nR² near 1 means the quantity is linear in the diameters over the band; a low R² means \
-         the sampled response is not (the peak over a run also depends on the crank's speed \
-         history, which the rod's mass changes).\n"
-    );
-    let _ = writeln!(s, "![peak](hist_peak.png) ![f1](hist_f1.png)");
     Ok(s)
 }

@@ -101,7 +101,7 @@ fn scatter_bending(target: &mut Mat6, b: &[[f64; 4]; 4], factor: f64) {
     }
 }
 
-/// Tᵀ A T for the transformation of eq. (4) with `c = cos α`, `s = sin α`,
+/// Tᵀ A T for the transformation of eq. 4 with `c = cos α`, `s = sin α`,
 /// for an element-frame matrix in which axial and bending DOFs do not
 /// couple (A[p][v] = A[p][θ] = 0, true of [`local_stiffness`] and
 /// [`local_mass`]).

@@ -4,7 +4,7 @@
 //! pivot O, node `n_c + 1` the crank pin A, node `n_c + n_r + 1` the slider
 //! B; the crank has `n_c` elements and the rod `n_r` (even, so that a node
 //! sits at the rod's midspan). The elastic DOFs and constraints are those of
-//! eq. (12), generalised to any mesh:
+//! eq. 12, generalised to any mesh:
 //!
 //! - node O: none (translations fixed by the pivot, rotation fixed on the
 //!   input side, where the drive holds the crank);
@@ -20,7 +20,7 @@
 //! Assembly rotates each link's element matrices into the global frame with
 //! the link's current angle (eq. 3–4) and adds the slider mass on u_B.
 //!
-//! The inertial load of eq. (6), −M ẍ₀, is assembled element by element
+//! The inertial load of eq. 6, −M ẍ₀, is assembled element by element
 //! from the rigid acceleration field of each link. On a rigid link the
 //! acceleration of the point at arc length s is
 //! a(s) = a₀ + s (ϑ̈ n − ϑ̇² e) (e along the link, n = e turned +90°, ϑ the
@@ -36,7 +36,7 @@ use super::beam::{
     local_mass, local_stiffness, mul_decoupled, rotate_to_global, vec_to_global, vec_to_local,
     BeamProps, Mat6,
 };
-use crate::solver::newmark::{LinearSystem, Rayleigh};
+use super::system::{LinearSystem, Rayleigh};
 
 /// Marks an element DOF that is constrained (not an unknown).
 pub const FIXED: usize = usize::MAX;
@@ -500,7 +500,7 @@ mod tests {
     }
 
     /// The assembled system is symmetric positive definite at any angle:
-    /// the constraints of eq. (12) remove every rigid motion.
+    /// the constraints of eq. 12 remove every rigid motion.
     #[test]
     fn assembled_system_is_positive_definite() {
         let mesh = Mesh::new(spec(2, 4));

@@ -6,10 +6,43 @@
 //! syntax), `--params-file FILE`, `--log-level LEVEL`; `--ros-args` may
 //! repeat and `--` ends a ROS section.
 
-/// A problem with the ROS arguments.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("--ros-args: {0}")]
-pub struct ArgsError(pub String);
+/// A problem with the ROS arguments, naming the argument at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum ArgsError {
+    /// A plain argument where only ROS arguments may stand.
+    #[error("--ros-args: unexpected argument `{0}` outside --ros-args")]
+    Outside(String),
+    /// A flag without its value.
+    #[error("--ros-args: `{0}` needs a value")]
+    NeedsValue(String),
+    /// Not `name:=value`.
+    #[error("--ros-args: `{0}` is not of the form name:=value")]
+    NotAssignment(String),
+    /// A `-p` value that is not YAML.
+    #[error("--ros-args: -p {name}: value `{text}` is not YAML")]
+    NotYaml {
+        /// The parameter.
+        name: String,
+        /// Its text.
+        text: String,
+        /// The parser's complaint.
+        #[source]
+        source: serde_yaml_ng::Error,
+    },
+    /// An argument rcl does not know.
+    #[error("--ros-args: unknown ROS argument `{0}`")]
+    Unknown(String),
+    /// A node name or namespace that ROS would refuse.
+    #[error("--ros-args: `{given}` is not a valid {what} (`{token}` is not a ROS name token)")]
+    BadName {
+        /// "node name" or "namespace".
+        what: &'static str,
+        /// The value given.
+        given: String,
+        /// The part at fault.
+        token: String,
+    },
+}
 
 /// The parsed ROS arguments.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -47,14 +80,12 @@ pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, ArgsError> {
             continue;
         }
         if !in_ros {
-            return Err(ArgsError(format!(
-                "unexpected argument `{a}` outside --ros-args"
-            )));
+            return Err(ArgsError::Outside(a.clone()));
         }
         let mut value = |flag: &str| {
             it.next()
                 .cloned()
-                .ok_or_else(|| ArgsError(format!("`{flag}` needs a value")))
+                .ok_or_else(|| ArgsError::NeedsValue(flag.to_string()))
         };
         match a.as_str() {
             "-r" | "--remap" => {
@@ -62,16 +93,21 @@ pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, ArgsError> {
                 let (from, to) = split_assign(&v)?;
                 match from {
                     "__ns" => out.namespace = Some(check_namespace(to)?),
-                    "__node" | "__name" => out.node_name = Some(check_base_name(to, "node name")?),
+                    "__node" | "__name" => {
+                        out.node_name = Some(check_base_name(to, to, "node name")?)
+                    }
                     _ => out.remaps.push((from.to_string(), to.to_string())),
                 }
             }
             "-p" | "--param" => {
                 let v = value(a)?;
                 let (name, text) = split_assign(&v)?;
-                let yaml: serde_yaml_ng::Value = serde_yaml_ng::from_str(text).map_err(|e| {
-                    ArgsError(format!("-p {name}: value `{text}` is not YAML: {e}"))
-                })?;
+                let yaml: serde_yaml_ng::Value =
+                    serde_yaml_ng::from_str(text).map_err(|source| ArgsError::NotYaml {
+                        name: name.to_string(),
+                        text: text.to_string(),
+                        source,
+                    })?;
                 out.params.push((name.to_string(), yaml));
             }
             "--params-file" => out.params_files.push(value(a)?),
@@ -79,7 +115,7 @@ pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, ArgsError> {
             "-e" | "--enclave" => {
                 value(a)?; // security enclaves do not apply without DDS security
             }
-            other => return Err(ArgsError(format!("unknown ROS argument `{other}`"))),
+            other => return Err(ArgsError::Unknown(other.to_string())),
         }
     }
     Ok(out)
@@ -88,33 +124,38 @@ pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, ArgsError> {
 fn split_assign(s: &str) -> Result<(&str, &str), ArgsError> {
     s.split_once(":=")
         .filter(|(a, _)| !a.is_empty())
-        .ok_or_else(|| ArgsError(format!("`{s}` is not of the form name:=value")))
+        .ok_or_else(|| ArgsError::NotAssignment(s.to_string()))
 }
 
-fn check_base_name(s: &str, what: &str) -> Result<String, ArgsError> {
-    let ok = !s.is_empty()
-        && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-        && !s.starts_with(|c: char| c.is_ascii_digit())
-        && !s.contains("__");
+/// `token` as a ROS name token (of the value `given`, for the message).
+fn check_base_name(token: &str, given: &str, what: &'static str) -> Result<String, ArgsError> {
+    let ok = !token.is_empty()
+        && token.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && !token.starts_with(|c: char| c.is_ascii_digit())
+        && !token.contains("__");
     if ok {
-        Ok(s.to_string())
+        Ok(token.to_string())
     } else {
-        Err(ArgsError(format!("`{s}` is not a valid {what}")))
+        Err(ArgsError::BadName {
+            what,
+            given: given.to_string(),
+            token: token.to_string(),
+        })
     }
 }
 
-fn check_namespace(s: &str) -> Result<String, ArgsError> {
-    let s = if s.starts_with('/') {
-        s.to_string()
+fn check_namespace(given: &str) -> Result<String, ArgsError> {
+    let s = if given.starts_with('/') {
+        given.to_string()
     } else {
-        format!("/{s}")
+        format!("/{given}")
     };
     if s == "/" {
         return Ok(s);
     }
     let s = s.trim_end_matches('/').to_string();
     for tok in s[1..].split('/') {
-        check_base_name(tok, "namespace")?;
+        check_base_name(tok, given, "namespace")?;
     }
     Ok(s)
 }
@@ -232,5 +273,8 @@ mod tests {
             let e = parse_ros_args(&args(bad)).unwrap_err();
             assert!(e.to_string().starts_with("--ros-args"), "{bad}: {e}");
         }
+        // The message names what was given, not just the empty token.
+        let e = parse_ros_args(&args("-r __ns:=bad//ns")).unwrap_err();
+        assert!(e.to_string().contains("`bad//ns`"), "{e}");
     }
 }

@@ -1,9 +1,23 @@
-//! The ROS 2 layer: wire types, arguments and parameters, the tick loop,
-//! the node. Thin wiring around [`crate::sim::Simulator`]; no physics.
+//! The ROS 2 layer: thin wiring around [`crate::sim::Simulator`], no physics.
+//!
+//! - [`msgs`]: wire types and their CDR encoding; [`schemas`]: their
+//!   definitions and type hashes for bags;
+//! - [`topics`]: the table of the node's topics; [`convert`]: state to
+//!   messages; [`diagnostics`]: the /diagnostics report;
+//! - [`args`]: `--ros-args`; [`params`]: the parameter-file format and the
+//!   node's settings;
+//! - [`pacer`]: absolute-deadline timing; [`ticker`]: the tick loop;
+//!   [`services`]; [`recorder`]; [`node`]: the node itself.
 
 pub mod args;
+pub mod convert;
+pub mod diagnostics;
 pub mod msgs;
 pub mod node;
+pub mod pacer;
 pub mod params;
 pub mod recorder;
+pub mod schemas;
+pub mod services;
 pub mod ticker;
+pub mod topics;

@@ -1,32 +1,35 @@
 //! The ROS 2 node: DDS endpoints on tokio, wired to the tick loop.
 //!
 //! Tasks: the command subscriber (checks, saturates, counts, forwards), the
-//! publisher (snapshots to joint_states, mechanism_state, /clock,
-//! /diagnostics), the two services, and a status logger. The tick loop runs
-//! on its own thread ([`super::ticker`]).
+//! publisher (snapshots to the per-tick topics, /diagnostics), the two
+//! services, and a status logger. The tick loop runs on its own thread
+//! ([`super::ticker`]) and owns the simulator.
 
-use std::sync::atomic::Ordering;
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use futures::StreamExt;
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
-use ros2_client::{
-    qos::{Durability, History, WhenFull},
-    Context, MessageTypeName, Name, NodeName, NodeOptions, ParameterValue, QosProfile,
-    ServiceMapping, ServiceTypeName,
-};
+use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceTypeName};
 
 use super::args::Names;
+use super::convert::{joint_state, mechanism_state, StateContext};
+use super::diagnostics::diagnostics;
 use super::msgs::*;
-use super::ticker::{self, Commands, Control, Diag, Output, Snapshot, Status, TickerIo};
-use crate::config::{Config, TorqueSource};
-use crate::fem::mesh::Link;
+use super::params::Params;
+use super::recorder::{wall_ns, RecordSettings, Recorder};
+use super::services::{ask, serve};
+use super::ticker::{self, Commands, Control, Diag, Output, TickerIo};
+use super::topics::{Direction, Topic, TOPICS};
+use crate::model::StartError;
+use crate::sim::Simulator;
 
 /// How to start the node.
 pub struct NodeSettings {
-    /// The checked configuration.
-    pub config: Config,
+    /// The checked model and node configuration.
+    pub params: Params,
     /// Node name, namespace and remappings.
     pub names: Names,
     /// ROS_DOMAIN_ID.
@@ -34,93 +37,57 @@ pub struct NodeSettings {
     /// Keep discovery and traffic on loopback (ROS_LOCALHOST_ONLY=1 or
     /// ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
     pub localhost_only: bool,
-    /// The parameters to declare.
-    pub parameters: Vec<(String, ParameterValue)>,
     /// Record a bag, and where.
-    pub record: Option<super::recorder::RecordSettings>,
-    /// The config as YAML, stored in the bag for replay.
-    pub config_yaml: String,
+    pub record: Option<RecordSettings>,
 }
+
+/// A library error as a source.
+type Source = Box<dyn std::error::Error + Send + Sync + 'static>;
 
 /// Why the node could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
     /// DDS or ROS entity creation failed.
-    #[error("cannot create {what}: {detail}")]
+    #[error("cannot create {what}")]
     Create {
         /// What.
         what: String,
-        /// The library's message.
-        detail: String,
+        /// The library's error.
+        #[source]
+        source: Source,
     },
     /// A name is not valid for ROS.
-    #[error("invalid ROS name `{0}`")]
-    Name(String),
+    #[error("invalid ROS name `{name}`")]
+    Name {
+        /// The name.
+        name: String,
+        /// What is wrong with it.
+        #[source]
+        source: ros2_client::names::NameError,
+    },
+    /// The simulator cannot start.
+    #[error("cannot start the simulator")]
+    Start(#[from] StartError),
     /// The bag cannot be recorded.
-    #[error("cannot record: {0}")]
+    #[error("cannot record")]
     Record(#[from] crate::bag::BagError),
 }
 
-fn create<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, NodeError> {
+fn create<T, E: std::error::Error + Send + Sync + 'static>(
+    what: &str,
+    r: Result<T, E>,
+) -> Result<T, NodeError> {
     r.map_err(|e| NodeError::Create {
         what: what.to_string(),
-        detail: format!("{e:?}"),
+        source: Box::new(e),
     })
 }
 
 fn name(full: &str) -> Result<Name, NodeError> {
-    Name::parse(full).map_err(|_| NodeError::Name(full.to_string()))
-}
-
-/// The names of the topics and services, resolved.
-#[derive(Debug, Clone)]
-pub struct Endpoints {
-    /// torque_command.
-    pub torque_command: String,
-    /// joint_states.
-    pub joint_states: String,
-    /// mechanism_state.
-    pub mechanism_state: String,
-    /// /clock.
-    pub clock: String,
-    /// /diagnostics.
-    pub diagnostics: String,
-    /// ~/reset.
-    pub reset: String,
-    /// ~/pause.
-    pub pause: String,
-}
-
-impl Endpoints {
-    /// Resolves the node's names.
-    pub fn new(names: &Names) -> Self {
-        Endpoints {
-            torque_command: names.resolve("torque_command"),
-            joint_states: names.resolve("joint_states"),
-            mechanism_state: names.resolve("mechanism_state"),
-            clock: names.resolve("/clock"),
-            diagnostics: names.resolve("/diagnostics"),
-            reset: names.resolve("~/reset"),
-            pause: names.resolve("~/pause"),
-        }
-    }
-}
-
-/// Reliable, volatile, keep-last `depth`: what the node publishes with.
-pub fn reliable(depth: usize) -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::Wait(Duration::from_millis(10)))
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth })
-}
-
-/// Best effort, keep-last `depth`: the command reader (matches both
-/// reliable and best-effort writers).
-pub fn best_effort(depth: usize) -> QosProfile {
-    QosProfile::subscription_default()
-        .reliability_best_effort()
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth })
+    Name::parse(full).map_err(|source| NodeError::Name {
+        name: full.to_string(),
+        source,
+    })
 }
 
 /// Makes the DDS context: domain id, and loopback only when asked.
@@ -139,8 +106,10 @@ pub fn make_context(domain_id: u16, localhost_only: bool) -> Result<Context, Nod
 /// Runs the node until SIGINT or SIGTERM.
 ///
 /// # Errors
-/// [`NodeError`] if an endpoint cannot be created.
+/// [`NodeError`] if the simulator or an endpoint cannot be created.
 pub fn run(settings: NodeSettings) -> Result<(), NodeError> {
+    // The simulator first: a model that cannot start fails before any DDS traffic.
+    let sim = Simulator::new(&settings.params.model)?;
     let rt = create(
         "tokio runtime",
         tokio::runtime::Builder::new_current_thread()
@@ -148,24 +117,23 @@ pub fn run(settings: NodeSettings) -> Result<(), NodeError> {
             .thread_name("flexcrank-dds")
             .build(),
     )?;
-    rt.block_on(run_async(settings))
+    rt.block_on(run_async(settings, sim))
 }
 
-async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
+async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeError> {
     let NodeSettings {
-        config,
+        params,
         names,
         domain_id,
         localhost_only,
-        parameters,
         record,
-        config_yaml,
     } = settings;
-    let nc = config.node.clone();
-    let ep = Endpoints::new(&names);
+    let nc = params.node.clone();
+    let model = &params.model;
+    let depth = nc.depth();
     let context = make_context(domain_id, localhost_only)?;
     // Declaration goes through the validator too: accept until the node exists.
-    let running = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let running = Arc::new(AtomicBool::new(false));
     let running_v = Arc::clone(&running);
     let mut options = NodeOptions::new()
         .enable_rosout(true)
@@ -179,102 +147,52 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
                 Ok(())
             }
         }));
-    for (n, v) in &parameters {
-        options = options.declare_parameter(n, v.clone());
+    for (n, v) in params.declared() {
+        options = options.declare_parameter(&n, v);
     }
     let node_name =
-        NodeName::new(&names.namespace, &names.node).map_err(|_| NodeError::Name(names.fqn()))?;
+        NodeName::new(&names.namespace, &names.node).map_err(|source| NodeError::Name {
+            name: names.fqn(),
+            source,
+        })?;
     let mut node = create("node", context.new_node(node_name, options))?;
     running.store(true, Ordering::SeqCst);
     let spinner = create("spinner", node.spinner())?;
     let spin_task = tokio::spawn(spinner.spin());
 
-    let depth = nc.qos_depth;
-    let t_cmd = create(
-        "topic torque_command",
-        node.create_topic(
-            &name(&ep.torque_command)?,
-            MessageTypeName::new("std_msgs", "Float64"),
-            &best_effort(depth),
-        ),
-    )?;
-    let t_js = create(
-        "topic joint_states",
-        node.create_topic(
-            &name(&ep.joint_states)?,
-            MessageTypeName::new("sensor_msgs", "JointState"),
-            &reliable(depth),
-        ),
-    )?;
-    let t_ms = create(
-        "topic mechanism_state",
-        node.create_topic(
-            &name(&ep.mechanism_state)?,
-            MessageTypeName::new("flexcrank_msgs", "MechanismState"),
-            &reliable(depth),
-        ),
-    )?;
-    let t_clock = create(
-        "topic /clock",
-        node.create_topic(
-            &name(&ep.clock)?,
-            MessageTypeName::new("rosgraph_msgs", "Clock"),
-            &reliable(depth),
-        ),
-    )?;
-    let t_diag = create(
-        "topic /diagnostics",
-        node.create_topic(
-            &name(&ep.diagnostics)?,
-            MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
-            &reliable(depth),
-        ),
-    )?;
+    // Every topic of the table, resolved and created with its QoS.
+    let resolved: HashMap<Topic, String> = TOPICS
+        .iter()
+        .map(|s| (s.topic, s.resolve(&names)))
+        .collect();
+    let mut topics = HashMap::new();
+    for spec in &TOPICS {
+        let full = &resolved[&spec.topic];
+        let t = create(
+            &format!("topic {full}"),
+            node.create_topic(&name(full)?, spec.message_type(), &spec.qos(depth)),
+        )?;
+        topics.insert(spec.topic, t);
+    }
     let sub_cmd = create(
         "subscription torque_command",
-        node.create_subscription::<Float64>(&t_cmd, None),
+        node.create_subscription::<Float64>(&topics[&Topic::TorqueCommand], None),
     )?;
-    let pub_js = create(
-        "publisher joint_states",
-        node.create_publisher::<JointState>(&t_js, None),
-    )?;
-    let pub_ms = create(
-        "publisher mechanism_state",
-        node.create_publisher::<MechanismState>(&t_ms, None),
-    )?;
+    let ends = Endpoints {
+        topics: &topics,
+        resolved: &resolved,
+    };
+    let pub_js = ends.publisher::<JointState>(&mut node, Topic::JointStates)?;
+    let pub_ms = ends.publisher::<MechanismState>(&mut node, Topic::MechanismState)?;
     let pub_clock = if nc.publish_clock {
-        Some(create(
-            "publisher /clock",
-            node.create_publisher::<Clock>(&t_clock, None),
-        )?)
+        Some(ends.publisher::<Clock>(&mut node, Topic::Clock)?)
     } else {
         None
     };
-    let pub_diag = create(
-        "publisher /diagnostics",
-        node.create_publisher::<DiagnosticArray>(&t_diag, None),
-    )?;
-    let svc_qos = reliable(10);
-    let srv_reset = create(
-        "service ~/reset",
-        node.create_server::<TriggerRequest, TriggerResponse>(
-            ServiceMapping::Enhanced,
-            &name(&ep.reset)?,
-            &ServiceTypeName::new("std_srvs", "Trigger"),
-            svc_qos.clone(),
-            svc_qos.clone(),
-        ),
-    )?;
-    let srv_pause = create(
-        "service ~/pause",
-        node.create_server::<SetBoolRequest, SetBoolResponse>(
-            ServiceMapping::Enhanced,
-            &name(&ep.pause)?,
-            &ServiceTypeName::new("std_srvs", "SetBool"),
-            svc_qos.clone(),
-            svc_qos,
-        ),
-    )?;
+    let pub_diag = ends.publisher::<DiagnosticArray>(&mut node, Topic::Diagnostics)?;
+    let (reset_name, pause_name) = (names.resolve("~/reset"), names.resolve("~/pause"));
+    let srv_reset = server::<TriggerRequest, TriggerResponse>(&mut node, &reset_name, "Trigger")?;
+    let srv_pause = server::<SetBoolRequest, SetBoolResponse>(&mut node, &pause_name, "SetBool")?;
 
     log::info!(
         "flexcrank node {} on ROS_DOMAIN_ID {}{}: mesh {}+{} elements ({} DOFs), dt {:e} s, {} Hz ticks \
@@ -282,84 +200,93 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
         names.fqn(),
         domain_id,
         if localhost_only { " (localhost only)" } else { "" },
-        config.n_crank,
-        config.n_rod,
-        3 * config.n_crank + 3 * config.n_rod,
-        config.dt,
+        model.n_crank(),
+        model.n_rod(),
+        sim.dof_names().len(),
+        model.dt,
         nc.publish_rate,
-        nc.steps_per_tick,
+        nc.steps_per_tick(),
         nc.real_time_factor,
         if nc.lockstep { ", lockstep" } else { "" },
-        config.torque_source.as_str(),
+        model.torque.source.as_str(),
         nc.max_torque,
         nc.command_timeout,
         nc.max_speed
     );
+    let describe = |dir: Direction| {
+        TOPICS
+            .iter()
+            .filter(|s| s.direction == dir && (s.topic != Topic::Clock || nc.publish_clock))
+            .map(|s| {
+                format!(
+                    "{} ({}/{}, {}{})",
+                    resolved[&s.topic],
+                    s.package,
+                    s.type_name,
+                    if s.reliable {
+                        "reliable"
+                    } else {
+                        "best effort"
+                    },
+                    if s.transient_local {
+                        ", transient local"
+                    } else {
+                        ""
+                    },
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     log::info!(
-        "subscribes {} (std_msgs/Float64, best effort); publishes {} (sensor_msgs/JointState), {} \
-         (flexcrank_msgs/MechanismState){}, {} (diagnostic_msgs/DiagnosticArray, 1 Hz), reliable keep-last {}; \
-         services {} (std_srvs/Trigger), {} (std_srvs/SetBool)",
-        ep.torque_command,
-        ep.joint_states,
-        ep.mechanism_state,
-        if nc.publish_clock { format!(", {} (rosgraph_msgs/Clock)", ep.clock) } else { String::new() },
-        ep.diagnostics,
+        "subscribes {}; publishes {}, keep-last {}; services {} (std_srvs/Trigger), {} (std_srvs/SetBool)",
+        describe(Direction::In),
+        describe(Direction::Out),
         depth,
-        ep.reset,
-        ep.pause
+        reset_name,
+        pause_name
     );
 
-    // The recorder: the topics in this order are indices 0..5.
+    // The recorder: every topic of the table, in table order.
     let (recorder, bag_thread) = match &record {
         None => (None, None),
         Some(r) => {
-            let topic = |name: &String, ty: &str, reliable: bool| {
-                crate::bag::TopicInfo::new(name, ty, reliable, depth)
-            };
-            let topics = vec![
-                topic(&ep.torque_command, "std_msgs/msg/Float64", false),
-                topic(&ep.joint_states, "sensor_msgs/msg/JointState", true),
-                topic(
-                    &ep.mechanism_state,
-                    "flexcrank_msgs/msg/MechanismState",
-                    true,
-                ),
-                topic(&ep.clock, "rosgraph_msgs/msg/Clock", true),
-                topic(&ep.diagnostics, "diagnostic_msgs/msg/DiagnosticArray", true),
-            ];
-            let (rec, h) = super::recorder::Recorder::start(r, topics, &config_yaml)?;
+            let bag_topics = TOPICS
+                .iter()
+                .map(|s| s.bag_topic(&resolved[&s.topic], depth))
+                .collect();
+            let (rec, h) = Recorder::start(r, bag_topics, &params.to_yaml())?;
             log::info!("recording to {}", r.dir.display());
             (Some(rec), Some(h))
         }
     };
-    const REC_CMD: usize = 0;
-    const REC_JS: usize = 1;
-    const REC_MS: usize = 2;
-    const REC_CLOCK: usize = 3;
-    const REC_DIAG: usize = 4;
 
+    let cx = StateContext {
+        dof_names: sim.dof_names().to_vec(),
+        nodes: sim.node_info().to_vec(),
+        source: model.torque.source,
+    };
     // The tick loop.
     let commands = Arc::new(Commands::default());
     let (lock_tx, lock_rx) = std::sync::mpsc::sync_channel::<f64>(1024);
     let (ctl_tx, ctl_rx) = std::sync::mpsc::channel::<Control>();
     let (out_tx, mut out_rx) = tokio::sync::mpsc::channel::<Output>(256);
-    let ticker_cfg = config.clone();
     let io = TickerIo {
         commands: Arc::clone(&commands),
         lockstep: lock_rx,
         control: ctl_rx,
         output: out_tx,
     };
+    let ticker_nc = nc.clone();
     let ticker = create(
         "tick thread",
         std::thread::Builder::new()
             .name("flexcrank-tick".into())
-            .spawn(move || ticker::run(ticker_cfg, io)),
+            .spawn(move || ticker::run(sim, ticker_nc, io)),
     )?;
 
     // Commands in.
-    let max_torque = nc.max_torque;
-    let lockstep = nc.lockstep;
+    let (max_torque, lockstep) = (nc.max_torque, nc.lockstep);
     let cmd_counts = Arc::clone(&commands);
     let cmd_rec = recorder.clone();
     let cmd_task = async move {
@@ -370,11 +297,11 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
             let Ok((msg, info)) = r else { continue };
             cmd_counts.received.fetch_add(1, Ordering::Relaxed);
             if let Some(rec) = &cmd_rec {
-                let now = super::recorder::wall_ns();
+                let now = wall_ns();
                 let sent = info
                     .source_timestamp()
                     .map_or(now, |t| u64::try_from(t.to_nanos()).unwrap_or(now));
-                rec.record(REC_CMD, now, sent, &msg);
+                rec.record(Topic::TorqueCommand.index(), now, sent, &msg);
             }
             let v = msg.data;
             if !v.is_finite() {
@@ -403,50 +330,40 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
     };
 
     // States out.
-    let dof_names: Vec<String> = crate::sim::Model::new(&config).mesh().dof_names().to_vec();
-    let nodes_info: Vec<(Link, usize, f64)> = crate::Simulator::new(&config)
-        .map(|s| {
-            s.node_info()
-                .iter()
-                .map(|n| (n.link, n.number, n.s))
-                .collect()
-        })
-        .unwrap_or_default();
-    let source = config.torque_source;
+    let source = model.torque.source;
     let diag_counts = Arc::clone(&commands);
     let hw_id = names.fqn();
-    let last = Arc::new(std::sync::Mutex::new(None::<Diag>));
+    let last = Arc::new(Mutex::new(None::<Diag>));
     let last_pub = Arc::clone(&last);
     let pub_rec = recorder.clone();
     let pub_task = async move {
+        let record = |topic: Topic, now: u64, msg: &dyn erased::Encode| {
+            if let Some(r) = &pub_rec {
+                msg.record(r, topic.index(), now);
+            }
+        };
         while let Some(out) = out_rx.recv().await {
             match out {
                 Output::Tick(snap) => {
-                    let stamp = Time::from_seconds(snap.state.time);
-                    let js = joint_state(&snap, stamp);
-                    let ms = mechanism_state(&snap, stamp, &dof_names, &nodes_info, source);
-                    let now = super::recorder::wall_ns();
+                    let st = &snap.state;
+                    let stamp = Time::from_seconds(st.time);
+                    let js = joint_state(st, stamp);
+                    let ms = mechanism_state(st, snap.status, &snap.message, stamp, &cx);
+                    let now = wall_ns();
                     if let Some(p) = &pub_clock {
                         let c = Clock { clock: stamp };
-                        if let Some(r) = &pub_rec {
-                            r.record(REC_CLOCK, now, now, &c);
-                        }
+                        record(Topic::Clock, now, &c);
                         let _ = p.publish(c);
                     }
-                    if let Some(r) = &pub_rec {
-                        r.record(REC_JS, now, now, &js);
-                        r.record(REC_MS, now, now, &ms);
-                    }
+                    record(Topic::JointStates, now, &js);
+                    record(Topic::MechanismState, now, &ms);
                     let _ = pub_js.publish(js);
                     let _ = pub_ms.publish(ms);
                 }
                 Output::Diag(d) => {
                     let status = pub_rec.as_ref().map(|r| &*r.status);
                     let msg = diagnostics(&d, &diag_counts, &hw_id, source, status);
-                    if let Some(r) = &pub_rec {
-                        let now = super::recorder::wall_ns();
-                        r.record(REC_DIAG, now, now, &msg);
-                    }
+                    record(Topic::Diagnostics, wall_ns(), &msg);
                     let _ = pub_diag.publish(msg);
                     if let Ok(mut l) = last_pub.lock() {
                         *l = Some(*d);
@@ -458,12 +375,10 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
 
     // Services.
     let ctl_reset = ctl_tx.clone();
-    let reset_task = async move {
-        let reqs = srv_reset.receive_request_stream();
-        futures::pin_mut!(reqs);
-        while let Some(r) = reqs.next().await {
-            let Ok((id, _req)) = r else { continue };
-            let resp = match ask(&ctl_reset, Control::Reset).await {
+    let reset_task = serve(srv_reset, move |_req: TriggerRequest| {
+        let tx = ctl_reset.clone();
+        async move {
+            match ask(&tx, Control::Reset).await {
                 Ok(()) => TriggerResponse {
                     success: true,
                     message: "reset to the initial state".into(),
@@ -472,34 +387,26 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
                     success: false,
                     message: e,
                 },
-            };
-            let _ = srv_reset.async_send_response(id, resp).await;
+            }
         }
-    };
+    });
     let ctl_pause = ctl_tx.clone();
-    let pause_task = async move {
-        let reqs = srv_pause.receive_request_stream();
-        futures::pin_mut!(reqs);
-        while let Some(r) = reqs.next().await {
-            let Ok((id, req)) = r else { continue };
+    let pause_task = serve(srv_pause, move |req: SetBoolRequest| {
+        let tx = ctl_pause.clone();
+        async move {
             let on = req.data;
-            let resp = match ask(&ctl_pause, |tx| Control::Pause(on, tx)).await {
+            match ask(&tx, |r| Control::Pause(on, r)).await {
                 Ok(()) => TriggerResponse {
                     success: true,
-                    message: if on {
-                        "paused".into()
-                    } else {
-                        "running".into()
-                    },
+                    message: if on { "paused" } else { "running" }.into(),
                 },
                 Err(e) => TriggerResponse {
                     success: false,
                     message: e,
                 },
-            };
-            let _ = srv_pause.async_send_response(id, resp).await;
+            }
         }
-    };
+    });
 
     // A status line every 5 s.
     let status_task = async move {
@@ -531,10 +438,9 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
             _ = status_task => {},
         }
     };
-    let signal = shutdown_signal();
     tokio::select! {
         _ = work => log::error!("a node task ended unexpectedly; stopping"),
-        s = signal => log::info!("{s}: shutting down"),
+        s = shutdown_signal() => log::info!("{s}: shutting down"),
     }
     // Stop the tick loop, then drop the DDS endpoints (they live in the
     // tasks, dropped with `work`), the node, the spinner, the context.
@@ -552,17 +458,60 @@ async fn run_async(settings: NodeSettings) -> Result<(), NodeError> {
     Ok(())
 }
 
-async fn ask(
-    tx: &std::sync::mpsc::Sender<Control>,
-    make: impl FnOnce(std::sync::mpsc::Sender<Result<(), String>>) -> Control,
-) -> Result<(), String> {
-    let (rtx, rrx) = std::sync::mpsc::channel();
-    tx.send(make(rtx))
-        .map_err(|_| "the tick loop has stopped".to_string())?;
-    tokio::task::spawn_blocking(move || rrx.recv_timeout(Duration::from_secs(2)))
-        .await
-        .map_err(|e| e.to_string())?
-        .map_err(|_| "the tick loop did not answer within 2 s".to_string())?
+/// A std_srvs service server named `full` (reliable, depth 10, as rclcpp's
+/// services default).
+fn server<Req, Resp>(
+    node: &mut ros2_client::Node,
+    full: &str,
+    ty: &str,
+) -> Result<ros2_client::Server<Req, Resp>, NodeError>
+where
+    Req: ros2_client::Message + Clone + 'static,
+    Resp: ros2_client::Message + 'static,
+{
+    let qos = super::topics::reliable(10);
+    let r = node.create_server::<Req, Resp>(
+        ServiceMapping::Enhanced,
+        &name(full)?,
+        &ServiceTypeName::new("std_srvs", ty),
+        qos.clone(),
+        qos,
+    );
+    create(&format!("service {full}"), r)
+}
+
+/// The created topics with their resolved names.
+struct Endpoints<'a> {
+    topics: &'a HashMap<Topic, ros2_client::dds::rustdds::Topic>,
+    resolved: &'a HashMap<Topic, String>,
+}
+
+impl Endpoints<'_> {
+    fn publisher<M: serde::Serialize>(
+        &self,
+        node: &mut ros2_client::Node,
+        t: Topic,
+    ) -> Result<ros2_client::Publisher<M>, NodeError> {
+        let what = format!("publisher {}", self.resolved[&t]);
+        create(&what, node.create_publisher(&self.topics[&t], None))
+    }
+}
+
+/// Recording messages of different types through one closure.
+mod erased {
+    use crate::ros::recorder::Recorder;
+
+    /// A message the recorder can serialise.
+    pub trait Encode {
+        /// Records it on `topic` at `now` (log and publish time).
+        fn record(&self, r: &Recorder, topic: usize, now: u64);
+    }
+
+    impl<M: serde::Serialize> Encode for M {
+        fn record(&self, r: &Recorder, topic: usize, now: u64) {
+            r.record(topic, now, now, self);
+        }
+    }
 }
 
 async fn shutdown_signal() -> &'static str {
@@ -578,188 +527,5 @@ async fn shutdown_signal() -> &'static str {
     tokio::select! {
         _ = int.recv() => "SIGINT",
         _ = term.recv() => "SIGTERM",
-    }
-}
-
-/// sensor_msgs/JointState of a snapshot: crank_joint (φ, φ̇, torque),
-/// rod_joint (ψ − φ, ψ̇ − φ̇, 0), slider_joint (x_B, ẋ_B, 0).
-pub fn joint_state(s: &Snapshot, stamp: Time) -> JointState {
-    let st = &s.state;
-    JointState {
-        header: Header {
-            stamp,
-            frame_id: String::new(),
-        },
-        name: vec![
-            "crank_joint".into(),
-            "rod_joint".into(),
-            "slider_joint".into(),
-        ],
-        position: vec![st.phi, st.psi - st.phi, st.slider_x],
-        velocity: vec![st.omega, st.psi_dot - st.omega, st.slider_v],
-        effort: vec![st.torque, 0.0, 0.0],
-    }
-}
-
-fn source_code(s: TorqueSource) -> u8 {
-    match s {
-        TorqueSource::Law => MechanismState::SOURCE_LAW,
-        TorqueSource::Command => MechanismState::SOURCE_COMMAND,
-        TorqueSource::LawPlusCommand => MechanismState::SOURCE_LAW_PLUS_COMMAND,
-    }
-}
-
-/// flexcrank_msgs/MechanismState of a snapshot.
-pub fn mechanism_state(
-    s: &Snapshot,
-    stamp: Time,
-    dof_names: &[String],
-    nodes: &[(Link, usize, f64)],
-    source: TorqueSource,
-) -> MechanismState {
-    let st = &s.state;
-    MechanismState {
-        header: Header {
-            stamp,
-            frame_id: String::new(),
-        },
-        step: st.step,
-        crank_angle: st.phi,
-        crank_speed: st.omega,
-        crank_acceleration: st.alpha,
-        rod_angle: st.psi,
-        rod_angular_velocity: st.psi_dot,
-        slider_position: st.slider_x,
-        slider_velocity: st.slider_v,
-        torque: st.torque,
-        torque_command: st.torque_command,
-        torque_source: source_code(source),
-        dof_names: dof_names.to_vec(),
-        dof_values: st.elastic.clone(),
-        dof_rates: st.elastic_rate.clone(),
-        nodes: st
-            .nodes
-            .iter()
-            .zip(nodes)
-            .map(|(d, (link, number, s))| NodeDeflection {
-                link: match link {
-                    Link::Crank => "crank".into(),
-                    Link::Rod => "rod".into(),
-                },
-                number: *number as u32,
-                s: *s,
-                u: d.u,
-                w: d.w,
-                theta: d.theta,
-                axial: d.axial,
-                transverse: d.transverse,
-            })
-            .collect(),
-        mid_defl: st.mid_defl,
-        solver_status: match s.status {
-            Status::Running => MechanismState::STATUS_RUNNING,
-            Status::Paused => MechanismState::STATUS_PAUSED,
-            Status::Tripped => MechanismState::STATUS_TRIPPED,
-        },
-        status_message: s.message.clone(),
-    }
-}
-
-fn kv(key: &str, value: impl ToString) -> KeyValue {
-    KeyValue {
-        key: key.into(),
-        value: value.to_string(),
-    }
-}
-
-/// The /diagnostics message of a period.
-pub fn diagnostics(
-    d: &Diag,
-    c: &Commands,
-    hw: &str,
-    source: TorqueSource,
-    bag: Option<&super::recorder::RecordStatus>,
-) -> DiagnosticArray {
-    let bag_failure = bag.and_then(|b| b.failed.lock().ok().and_then(|f| f.clone()));
-    let rtf = if d.wall > 0.0 { d.sim / d.wall } else { 0.0 };
-    let rate = if d.wall > 0.0 {
-        d.ticks as f64 / d.wall
-    } else {
-        0.0
-    };
-    let hil = source == TorqueSource::Command;
-    let (level, message) = match d.status {
-        _ if bag_failure.is_some() => (
-            DiagnosticStatus::ERROR,
-            format!(
-                "recording stopped: {}",
-                bag_failure.clone().unwrap_or_default()
-            ),
-        ),
-        Status::Tripped => (DiagnosticStatus::ERROR, format!("tripped: {}", d.message)),
-        Status::Paused => (DiagnosticStatus::OK, "paused".to_string()),
-        Status::Running if d.watchdog && (hil || d.commanded) => (
-            DiagnosticStatus::WARN,
-            "watchdog: no torque command within command_timeout, command torque is 0".to_string(),
-        ),
-        Status::Running => (DiagnosticStatus::OK, "running".to_string()),
-    };
-    let watchdog = if !source.uses_command() {
-        "off (torque source law)"
-    } else if d.watchdog && !d.commanded {
-        "waiting for the first command"
-    } else if d.watchdog {
-        "tripped"
-    } else {
-        "ok"
-    };
-    let mut bag_values = Vec::new();
-    if let Some(b) = bag {
-        bag_values.push(kv("bag_recorded", b.queued.load(Ordering::Relaxed)));
-        bag_values.push(kv("bag_dropped", b.dropped.load(Ordering::Relaxed)));
-        bag_values.push(kv(
-            "bag_status",
-            bag_failure.as_deref().unwrap_or("recording"),
-        ));
-    }
-    DiagnosticArray {
-        header: Header {
-            stamp: Time::from_seconds(d.sim_time),
-            frame_id: String::new(),
-        },
-        status: vec![DiagnosticStatus {
-            level,
-            name: format!("{hw}: simulation"),
-            message,
-            hardware_id: hw.to_string(),
-            values: vec![
-                kv("tick_rate_hz", format!("{rate:.2}")),
-                kv("real_time_factor", format!("{rtf:.4}")),
-                kv("tick_lateness_p50_us", format!("{:.1}", d.lateness_us.0)),
-                kv("tick_lateness_p99_us", format!("{:.1}", d.lateness_us.1)),
-                kv("tick_lateness_max_us", format!("{:.1}", d.lateness_us.2)),
-                kv("overruns", d.overruns),
-                kv(
-                    "solver_time_per_tick_mean_us",
-                    format!("{:.2}", d.solve_us.0),
-                ),
-                kv(
-                    "solver_time_per_tick_max_us",
-                    format!("{:.2}", d.solve_us.1),
-                ),
-                kv("commands_received", c.received.load(Ordering::Relaxed)),
-                kv("commands_rejected", c.rejected.load(Ordering::Relaxed)),
-                kv("commands_saturated", c.saturated.load(Ordering::Relaxed)),
-                kv("commands_dropped", c.dropped.load(Ordering::Relaxed)),
-                kv("outputs_dropped", d.dropped_outputs),
-                kv("watchdog", watchdog),
-                kv("sim_time_s", format!("{:.6}", d.sim_time)),
-                kv("crank_speed_rad_s", format!("{:.4}", d.omega)),
-                kv("mid_defl_m", format!("{:e}", d.mid_defl)),
-            ]
-            .into_iter()
-            .chain(bag_values)
-            .collect(),
-        }],
     }
 }

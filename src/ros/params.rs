@@ -1,50 +1,358 @@
-//! Where the node's configuration comes from, in ROS 2's order: the base
-//! config (`--config FILE` or the embedded default), then each
-//! `--params-file`, then each `-p name:=value`; and the flat list of
-//! parameters the node declares, so `ros2 param list/get` show them.
+//! The ROS 2 parameter-file format and the node's own settings.
+//!
+//! ```yaml
+//! flexcrank:               # node name, `/flexcrank` or the wildcard `/**`
+//!   ros__parameters:
+//!     crank: {length: 0.1, area: 1.107e-3, ...}   # the model: see crate::model::config
+//!     ...
+//!     node: {publish_rate: 1000.0, ...}           # the node: NodeConfig
+//! ```
+//!
+//! Nested maps are ROS 2 parameter namespaces: `crank.length` is the name
+//! `ros2 param get` shows. As in ROS 2 the sections `/**`, then the node's
+//! base name, then its fully qualified name apply in that order, key by
+//! key; the node then applies each `--params-file` and each
+//! `-p name:=value`. The same file serves `simulate --config` and the
+//! node's `--params-file`.
 
 use ros2_client::ParameterValue;
+use serde::{Deserialize, Serialize};
 use serde_yaml_ng::{Mapping, Value};
 
-use crate::config::{ros_parameters_for, Config, ConfigError};
+use crate::model::{InvalidConfig, ModelConfig, RawModel};
 
-/// Builds the checked config for the node `fqn` (`/ns/name`).
-///
-/// `files` are (path, text) pairs of parameter files, read by the caller.
-///
-/// # Errors
-/// [`ConfigError`] naming the key at fault (and, in its message, the file).
-pub fn merged_config(
-    base: &str,
-    files: &[(String, String)],
-    overrides: &[(String, Value)],
-    fqn: &str,
-) -> Result<Config, ConfigError> {
-    // The base file is the node's own config: its `flexcrank:` section
-    // applies whatever the node is renamed to.
-    let mut params = match ros_parameters_for(base, fqn) {
-        Err(ConfigError::NoSection { .. }) => ros_parameters_for(base, "/flexcrank")?,
-        other => other?,
-    };
-    for (path, text) in files {
-        match ros_parameters_for(text, fqn) {
-            Ok(p) => merge(&mut params, &p),
-            // A params file may hold other nodes only: nothing to apply.
-            Err(ConfigError::NoSection { .. }) => {}
-            Err(e) => {
-                return Err(ConfigError::Schema {
-                    key: path.clone(),
-                    message: e.to_string(),
-                })
-            }
-        }
-    }
-    for (name, value) in overrides {
-        set_dotted(&mut params, name, value.clone());
-    }
-    Config::from_parameters(params)
+/// A parameter file or set of parameters that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ParamsError {
+    /// Not YAML.
+    #[error("config is not valid YAML")]
+    Yaml(#[source] serde_yaml_ng::Error),
+    /// No `ros__parameters` section applies to the node.
+    #[error("config has no `{node}:` (or `/{node}:` or `/**:`) section with `ros__parameters`")]
+    NoSection {
+        /// The node name looked for.
+        node: String,
+    },
+    /// A key is unknown, missing or of the wrong type.
+    #[error("config key `{key}`: {message}")]
+    Schema {
+        /// Dotted path of the key (or of its parent for a missing key).
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A value breaks a rule.
+    #[error(transparent)]
+    Invalid(#[from] InvalidConfig),
+    /// A `--params-file` is at fault.
+    #[error("in {path}")]
+    InFile {
+        /// The file.
+        path: String,
+        /// What is wrong in it.
+        #[source]
+        source: Box<ParamsError>,
+    },
 }
 
+/// The `node.*` keys as written, with the defaults a missing key takes.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RawNode {
+    /// Control ticks per simulated second, Hz.
+    pub publish_rate: f64,
+    /// Simulated seconds per wall second; 0 runs as fast as possible.
+    pub real_time_factor: f64,
+    /// One tick per command received.
+    pub lockstep: bool,
+    /// Commands beyond ±max_torque are saturated, N·m.
+    pub max_torque: f64,
+    /// Simulated time without a command before the watchdog, s.
+    pub command_timeout: f64,
+    /// |φ̇| beyond this trips the simulation, rad/s.
+    pub max_speed: f64,
+    /// Keep-last depth of the node's endpoints.
+    pub qos_depth: i64,
+    /// Publish /clock.
+    pub publish_clock: bool,
+    /// Wake this long before each deadline and spin to it, µs.
+    pub busy_wait_us: f64,
+}
+
+impl Default for RawNode {
+    /// The node's defaults, each for a reason.
+    fn default() -> Self {
+        RawNode {
+            // 1 kHz: the control rate of ros2_control hardware loops.
+            publish_rate: 1000.0,
+            // Real time.
+            real_time_factor: 1.0,
+            lockstep: false,
+            // 10 N·m: 100× the paper's torque, far above any sane command.
+            max_torque: 10.0,
+            // 0.5 s: 500 missed 1 kHz commands.
+            command_timeout: 0.5,
+            // ~9500 rpm: the rigid kinematics stay valid, but the
+            // deflections grow past the linear theory's range.
+            max_speed: 1000.0,
+            // ROS 2's default history depth.
+            qos_depth: 10,
+            // Simulators publish /clock.
+            publish_clock: true,
+            // No busy waiting: sleep to each deadline.
+            busy_wait_us: 0.0,
+        }
+    }
+}
+
+/// The checked node settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeConfig {
+    raw: RawNode,
+    steps_per_tick: u64,
+}
+
+impl std::ops::Deref for NodeConfig {
+    type Target = RawNode;
+    fn deref(&self) -> &RawNode {
+        &self.raw
+    }
+}
+
+fn invalid(key: &str, value: impl ToString, rule: &str) -> InvalidConfig {
+    InvalidConfig::new(key, value, rule)
+}
+
+fn check(key: &str, v: f64, ok: bool, rule: &str) -> Result<(), InvalidConfig> {
+    if v.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(invalid(key, v, rule))
+    }
+}
+
+impl NodeConfig {
+    /// Checks the node's keys against the model's solver step `dt`.
+    ///
+    /// # Errors
+    /// [`InvalidConfig`] naming the key at fault.
+    pub fn new(raw: RawNode, dt: f64) -> Result<Self, InvalidConfig> {
+        let n = &raw;
+        check(
+            "node.publish_rate",
+            n.publish_rate,
+            n.publish_rate > 0.0,
+            "must be positive",
+        )?;
+        let steps = 1.0 / (n.publish_rate * dt);
+        let whole = steps.round();
+        if whole < 1.0 || (steps - whole).abs() > 1e-6 * whole {
+            return Err(invalid(
+                "node.publish_rate",
+                n.publish_rate,
+                &format!("the control period 1/publish_rate must be a whole number of solver steps dt = {dt} s"),
+            ));
+        }
+        let pos = "must be positive";
+        let nonneg = "must be zero or positive";
+        check(
+            "node.real_time_factor",
+            n.real_time_factor,
+            n.real_time_factor >= 0.0,
+            nonneg,
+        )?;
+        check("node.max_torque", n.max_torque, n.max_torque > 0.0, pos)?;
+        check(
+            "node.command_timeout",
+            n.command_timeout,
+            n.command_timeout > 0.0,
+            pos,
+        )?;
+        check("node.max_speed", n.max_speed, n.max_speed > 0.0, pos)?;
+        check(
+            "node.busy_wait_us",
+            n.busy_wait_us,
+            n.busy_wait_us >= 0.0,
+            nonneg,
+        )?;
+        if n.busy_wait_us * 1e-6 >= 1.0 / n.publish_rate {
+            return Err(invalid(
+                "node.busy_wait_us",
+                n.busy_wait_us,
+                "must be shorter than the control period",
+            ));
+        }
+        if !(1..=10_000).contains(&n.qos_depth) {
+            return Err(invalid(
+                "node.qos_depth",
+                n.qos_depth,
+                "must be an integer from 1 to 10000",
+            ));
+        }
+        Ok(NodeConfig {
+            raw,
+            steps_per_tick: whole as u64,
+        })
+    }
+
+    /// Solver steps per control tick (1 / (publish_rate · dt)).
+    pub fn steps_per_tick(&self) -> u64 {
+        self.steps_per_tick
+    }
+
+    /// Keep-last depth of the node's endpoints.
+    pub fn depth(&self) -> usize {
+        self.raw.qos_depth as usize
+    }
+}
+
+/// Everything a parameter file configures: the model and the node.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    /// The physics.
+    pub model: ModelConfig,
+    /// The node's settings (ignored by the offline commands but `simulate
+    /// --bag`, which records at the node's tick rate).
+    pub node: NodeConfig,
+}
+
+/// The paper's maximal-stiffness mechanism (config/paper-max-stiffness.yaml).
+pub const PAPER_MAX_STIFFNESS_YAML: &str = include_str!("../../config/paper-max-stiffness.yaml");
+/// The paper's minimal-stiffness mechanism (config/paper-min-stiffness.yaml).
+pub const PAPER_MIN_STIFFNESS_YAML: &str = include_str!("../../config/paper-min-stiffness.yaml");
+/// The node's embedded default (config/default.yaml).
+pub const DEFAULT_YAML: &str = include_str!("../../config/default.yaml");
+/// The hardware-in-the-loop set-up (config/hil.yaml).
+pub const HIL_YAML: &str = include_str!("../../config/hil.yaml");
+
+impl Params {
+    /// Parses a parameter file for the node named `node` (no leading slash).
+    ///
+    /// # Errors
+    /// [`ParamsError`] naming the first key at fault.
+    pub fn from_yaml(text: &str, node: &str) -> Result<Self, ParamsError> {
+        Self::from_mapping(ros_parameters(
+            text,
+            &format!("/{}", node.trim_start_matches('/')),
+        )?)
+    }
+
+    /// The node's embedded default.
+    pub fn embedded_default() -> Self {
+        Self::from_yaml(DEFAULT_YAML, "flexcrank")
+            .expect("the embedded default is checked by the tests")
+    }
+
+    /// Checks a merged `ros__parameters` mapping.
+    ///
+    /// # Errors
+    /// [`ParamsError`] naming the first key at fault.
+    pub fn from_mapping(mut params: Mapping) -> Result<Self, ParamsError> {
+        let node = params
+            .remove("node")
+            .unwrap_or(Value::Mapping(Mapping::new()));
+        let raw_model: RawModel = deserialize(Value::Mapping(params), "")?;
+        let raw_node: RawNode = deserialize(node, "node.")?;
+        let model = ModelConfig::try_from(raw_model)?;
+        let node = NodeConfig::new(raw_node, model.dt)?;
+        Ok(Params { model, node })
+    }
+
+    /// The parameters as one mapping, in the file's layout.
+    fn to_mapping(&self) -> Mapping {
+        let mut m = match serde_yaml_ng::to_value(&self.model) {
+            Ok(Value::Mapping(m)) => m,
+            _ => unreachable!("a struct serialises to a mapping"),
+        };
+        if let Ok(node) = serde_yaml_ng::to_value(&*self.node) {
+            m.insert("node".into(), node);
+        }
+        m
+    }
+
+    /// The parameters as ROS declares them: dotted names (`crank.length`),
+    /// typed values, sorted by name.
+    pub fn declared(&self) -> Vec<(String, ParameterValue)> {
+        let mut out = Vec::new();
+        flatten("", &Value::Mapping(self.to_mapping()), &mut out);
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        out
+    }
+
+    /// The parameters as a parameter file for node `flexcrank` (what a bag
+    /// stores, and what `replay` reads back).
+    pub fn to_yaml(&self) -> String {
+        let mut params = Mapping::new();
+        params.insert("ros__parameters".into(), Value::Mapping(self.to_mapping()));
+        let mut top = Mapping::new();
+        top.insert("flexcrank".into(), Value::Mapping(params));
+        serde_yaml_ng::to_string(&top).expect("a mapping of plain values serialises")
+    }
+}
+
+/// Deserializes `value`, naming the offending key (with `prefix`).
+fn deserialize<T: serde::de::DeserializeOwned>(
+    value: Value,
+    prefix: &str,
+) -> Result<T, ParamsError> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let key = e.path().to_string();
+        ParamsError::Schema {
+            key: match (prefix, key.as_str()) {
+                ("", ".") => "<top>".into(),
+                (p, ".") => p.trim_end_matches('.').into(),
+                (p, k) => format!("{p}{k}"),
+            },
+            message: e.into_inner().to_string(),
+        }
+    })
+}
+
+/// The merged `ros__parameters` for the node `fqn` (`/ns/name`) from a
+/// parameter file: the sections `/**`, then `name`, `/name`, then
+/// `ns/name` and `/ns/name`.
+///
+/// # Errors
+/// Invalid YAML, a section that is not a `ros__parameters` map, or no
+/// section for the node.
+pub fn ros_parameters(text: &str, fqn: &str) -> Result<Mapping, ParamsError> {
+    let base = fqn.rsplit('/').next().unwrap_or(fqn).to_string();
+    let rel = fqn.trim_start_matches('/').to_string();
+    let doc: Value = serde_yaml_ng::from_str(text).map_err(ParamsError::Yaml)?;
+    let Value::Mapping(top) = doc else {
+        return Err(ParamsError::NoSection { node: base });
+    };
+    let mut merged = Mapping::new();
+    let mut found = false;
+    let mut names = vec!["/**".to_string(), base.clone(), format!("/{base}")];
+    for extra in [rel, fqn.to_string()] {
+        if !names.contains(&extra) {
+            names.push(extra);
+        }
+    }
+    for name in &names {
+        let Some(section) = top.get(Value::String(name.clone())) else {
+            continue;
+        };
+        let params = section
+            .as_mapping()
+            .and_then(|s| s.get("ros__parameters"))
+            .and_then(Value::as_mapping)
+            .ok_or_else(|| ParamsError::Schema {
+                key: name.clone(),
+                message: "expected a map with a `ros__parameters` map inside".into(),
+            })?;
+        merge(&mut merged, params);
+        found = true;
+    }
+    if found {
+        Ok(merged)
+    } else {
+        Err(ParamsError::NoSection { node: base })
+    }
+}
+
+/// Deep merge: maps merge key by key, anything else replaces.
 fn merge(target: &mut Mapping, src: &Mapping) {
     for (k, v) in src {
         match (target.get_mut(k), v) {
@@ -74,40 +382,54 @@ fn set_dotted(map: &mut Mapping, name: &str, value: Value) {
     }
 }
 
-/// The config as ROS parameters: dotted names (`crank.length`), typed
-/// values, sorted by name.
-pub fn declared_parameters(config: &Config) -> Vec<(String, ParameterValue)> {
-    let mut out = Vec::new();
-    let value = serde_yaml_ng::to_value(ParamView::from(config)).unwrap_or(Value::Null);
-    flatten("", &value, &mut out);
-    out.sort_by(|a, b| a.0.cmp(&b.0));
-    out
-}
-
-/// The config as a ROS 2 parameter file for node `flexcrank` (what a bag
-/// stores, and what `replay` reads back).
-pub fn config_yaml(config: &Config) -> String {
-    let mut params = Mapping::new();
-    params.insert(
-        Value::String("ros__parameters".into()),
-        serde_yaml_ng::to_value(ParamView::from(config)).unwrap_or(Value::Null),
-    );
-    let mut top = Mapping::new();
-    top.insert(Value::String("flexcrank".into()), Value::Mapping(params));
-    serde_yaml_ng::to_string(&top).unwrap_or_default()
+/// The node's parameters in ROS 2's order: the base config (`--config
+/// FILE` or the embedded default; its `flexcrank` section applies whatever
+/// the node is renamed to), then each `--params-file` (path, text), then
+/// each `-p name:=value`.
+///
+/// # Errors
+/// [`ParamsError`] naming the key at fault (and the file, for a params file).
+pub fn merged(
+    base: &str,
+    files: &[(String, String)],
+    overrides: &[(String, Value)],
+    fqn: &str,
+) -> Result<Params, ParamsError> {
+    let mut params = match ros_parameters(base, fqn) {
+        Err(ParamsError::NoSection { .. }) => ros_parameters(base, "/flexcrank")?,
+        other => other?,
+    };
+    for (path, text) in files {
+        match ros_parameters(text, fqn) {
+            Ok(p) => merge(&mut params, &p),
+            // A params file may hold other nodes only: nothing to apply.
+            Err(ParamsError::NoSection { .. }) => {}
+            Err(e) => {
+                return Err(ParamsError::InFile {
+                    path: path.clone(),
+                    source: Box::new(e),
+                })
+            }
+        }
+    }
+    for (name, value) in overrides {
+        set_dotted(&mut params, name, value.clone());
+    }
+    Params::from_mapping(params)
 }
 
 fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, ParameterValue)>) {
+    let name = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
     match v {
         Value::Mapping(m) => {
             for (k, v) in m {
-                let k = k.as_str().unwrap_or_default();
-                let name = if prefix.is_empty() {
-                    k.to_string()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(&name, v, out);
+                flatten(&name(k.as_str().unwrap_or_default()), v, out);
             }
         }
         Value::Bool(b) => out.push((prefix.into(), ParameterValue::Boolean(*b))),
@@ -119,109 +441,113 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, ParameterValue)>) {
             },
         )),
         Value::String(s) => out.push((prefix.into(), ParameterValue::String(s.clone()))),
-        _ => {}
-    }
-}
-
-/// The parameter-file layout of a config, for declaring and for display.
-#[derive(serde::Serialize)]
-struct ParamView {
-    crank: crate::config::LinkConfig,
-    rod: crate::config::LinkConfig,
-    slider: SliderView,
-    damping: DampingView,
-    torque: TorqueView,
-    mesh: MeshView,
-    dt: f64,
-    initial: InitialView,
-    node: NodeView,
-}
-
-#[derive(serde::Serialize)]
-struct SliderView {
-    mass: f64,
-    offset: f64,
-}
-#[derive(serde::Serialize)]
-struct DampingView {
-    alpha: f64,
-    beta: f64,
-}
-#[derive(serde::Serialize)]
-struct TorqueView {
-    source: &'static str,
-    mt0: f64,
-    mt1: f64,
-}
-#[derive(serde::Serialize)]
-struct MeshView {
-    n_crank: i64,
-    n_rod: i64,
-}
-#[derive(serde::Serialize)]
-struct InitialView {
-    angle: f64,
-    speed: f64,
-}
-#[derive(serde::Serialize)]
-struct NodeView {
-    publish_rate: f64,
-    real_time_factor: f64,
-    lockstep: bool,
-    max_torque: f64,
-    command_timeout: f64,
-    max_speed: f64,
-    qos_depth: i64,
-    publish_clock: bool,
-    busy_wait_us: f64,
-}
-
-impl From<&Config> for ParamView {
-    fn from(c: &Config) -> Self {
-        ParamView {
-            crank: c.crank,
-            rod: c.rod,
-            slider: SliderView {
-                mass: c.slider_mass,
-                offset: c.offset,
-            },
-            damping: DampingView {
-                alpha: c.damping_alpha,
-                beta: c.damping_beta,
-            },
-            torque: TorqueView {
-                source: c.torque_source.as_str(),
-                mt0: c.mt0,
-                mt1: c.mt1,
-            },
-            mesh: MeshView {
-                n_crank: c.n_crank as i64,
-                n_rod: c.n_rod as i64,
-            },
-            dt: c.dt,
-            initial: InitialView {
-                angle: c.initial_angle,
-                speed: c.initial_speed,
-            },
-            node: NodeView {
-                publish_rate: c.node.publish_rate,
-                real_time_factor: c.node.real_time_factor,
-                lockstep: c.node.lockstep,
-                max_torque: c.node.max_torque,
-                command_timeout: c.node.command_timeout,
-                max_speed: c.node.max_speed,
-                qos_depth: c.node.qos_depth as i64,
-                publish_clock: c.node.publish_clock,
-                busy_wait_us: c.node.busy_wait_us,
-            },
+        Value::Sequence(items) => {
+            let ints: Option<Vec<i64>> = items.iter().map(Value::as_i64).collect();
+            if let Some(ints) = ints {
+                out.push((prefix.into(), ParameterValue::IntegerArray(ints)));
+            }
         }
+        _ => {}
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::DEFAULT_YAML;
+    use crate::model::TorqueSource;
+
+    #[test]
+    fn presets_and_files_agree() {
+        let max = Params::from_yaml(PAPER_MAX_STIFFNESS_YAML, "flexcrank").unwrap();
+        let min = Params::from_yaml(PAPER_MIN_STIFFNESS_YAML, "flexcrank").unwrap();
+        assert_eq!(max.model, ModelConfig::paper_max_stiffness());
+        assert_eq!(min.model, ModelConfig::paper_min_stiffness());
+        assert_eq!(max.node, NodeConfig::new(RawNode::default(), 1e-5).unwrap());
+        let d = Params::embedded_default();
+        assert_eq!(d.model.torque.source, TorqueSource::LawPlusCommand);
+        assert_eq!(d.node.steps_per_tick(), 100);
+        let hil = Params::from_yaml(HIL_YAML, "flexcrank").unwrap();
+        assert_eq!(hil.model.torque.source, TorqueSource::Command);
+    }
+
+    fn with(edit: &str, value: &str) -> Result<Params, ParamsError> {
+        let mut params = ros_parameters(PAPER_MAX_STIFFNESS_YAML, "/flexcrank").unwrap();
+        let path: Vec<&str> = edit.split('.').collect();
+        let mut map = &mut params;
+        for p in &path[..path.len() - 1] {
+            map = map.get_mut(*p).unwrap().as_mapping_mut().unwrap();
+        }
+        let last = path[path.len() - 1];
+        if value == "<remove>" {
+            map.remove(last);
+        } else {
+            map.insert(last.into(), serde_yaml_ng::from_str(value).unwrap());
+        }
+        Params::from_mapping(params)
+    }
+
+    #[test]
+    fn unknown_missing_and_mistyped_keys_are_named() {
+        for (key, value, named) in [
+            ("crank.lenght", "0.1", "lenght"),
+            ("rod.density", "<remove>", "density"),
+            ("mesh.n_rod", "\"two\"", "mesh.n_rod"),
+            ("torque.source", "wind", "torque.source"),
+            ("dt", "<remove>", "dt"),
+            ("node", "{publish_rat: 10.0}", "publish_rat"),
+            ("node", "{lockstep: 3}", "node.lockstep"),
+        ] {
+            let err = with(key, value).unwrap_err().to_string();
+            assert!(err.contains(named), "{key}={value}: {err}");
+        }
+        let err = with("torque.source", "wind").unwrap_err().to_string();
+        assert!(err.contains("wind"), "{err}");
+    }
+
+    #[test]
+    fn impossible_node_values_name_their_key() {
+        for (value, named) in [
+            ("{publish_rate: 3000.0}", "node.publish_rate"),
+            ("{real_time_factor: -1.0}", "node.real_time_factor"),
+            ("{qos_depth: 0}", "node.qos_depth"),
+            ("{busy_wait_us: 2000.0}", "node.busy_wait_us"),
+        ] {
+            match with("node", value).unwrap_err() {
+                ParamsError::Invalid(e) => assert_eq!(e.key, named, "{e}"),
+                other => panic!("{value}: expected Invalid, got {other}"),
+            }
+        }
+        let p = with("node", "{publish_rate: 500.0, lockstep: true}").unwrap();
+        assert_eq!(p.node.steps_per_tick(), 200);
+        assert!(p.node.lockstep);
+    }
+
+    #[test]
+    fn defaults_are_the_documented_ones() {
+        let p = with("initial", "<remove>").unwrap();
+        assert_eq!((p.model.initial.angle, p.model.initial.speed), (0.0, 0.0));
+        let p = with("slider.offset", "<remove>").unwrap();
+        assert_eq!(p.model.slider.offset, 0.0);
+    }
+
+    #[test]
+    fn wildcard_section_is_overridden_by_the_node_section() {
+        let text = format!(
+            "{PAPER_MAX_STIFFNESS_YAML}\n/**:\n  ros__parameters:\n    dt: 2.0e-5\n    mesh: {{n_crank: 3, n_rod: 4}}\n"
+        );
+        let p = Params::from_yaml(&text, "flexcrank").unwrap();
+        // The node section (dt 1e-5, mesh 1/2) wins over the wildcard.
+        assert_eq!(p.model.dt, 1e-5);
+        assert_eq!(p.model.n_rod(), 2);
+        let only_wild = PAPER_MAX_STIFFNESS_YAML.replacen("flexcrank:", "/**:", 1);
+        assert!(Params::from_yaml(&only_wild, "flexcrank").is_ok());
+        let err = Params::from_yaml(PAPER_MAX_STIFFNESS_YAML, "other").unwrap_err();
+        assert!(matches!(err, ParamsError::NoSection { .. }));
+        assert!(matches!(
+            Params::from_yaml("a: [1, 2", "flexcrank").unwrap_err(),
+            ParamsError::Yaml(_)
+        ));
+    }
 
     #[test]
     fn files_then_overrides_in_order() {
@@ -230,41 +556,50 @@ mod tests {
             ("mesh.n_rod".to_string(), Value::from(6)),
             ("node.lockstep".to_string(), Value::from(true)),
         ];
-        let c = merged_config(
+        let p = merged(
             DEFAULT_YAML,
             &[("f.yaml".into(), file)],
             &overrides,
             "/lab/crank1",
         )
         .unwrap();
-        assert_eq!(c.dt, 2e-5);
-        assert_eq!(c.n_rod, 6);
-        assert_eq!(c.n_crank, 1, "untouched keys keep the base value");
-        assert!(c.node.lockstep);
-        assert_eq!(c.node.steps_per_tick, 50);
+        assert_eq!(p.model.dt, 2e-5);
+        assert_eq!(p.model.n_rod(), 6);
+        assert_eq!(p.model.n_crank(), 1, "untouched keys keep the base value");
+        assert!(p.node.lockstep);
+        assert_eq!(p.node.steps_per_tick(), 50);
         let bad = vec![("crank.lenght".to_string(), Value::from(0.1))];
-        let e = merged_config(DEFAULT_YAML, &[], &bad, "/flexcrank").unwrap_err();
+        let e = merged(DEFAULT_YAML, &[], &bad, "/flexcrank").unwrap_err();
         assert!(e.to_string().contains("lenght"), "{e}");
+        let broken = [("bad.yaml".to_string(), "flexcrank: [".to_string())];
+        let e = merged(DEFAULT_YAML, &broken, &[], "/flexcrank").unwrap_err();
+        assert!(e.to_string().contains("bad.yaml"), "{e}");
         // A renamed node still takes the base file's flexcrank section.
-        assert!(merged_config(DEFAULT_YAML, &[], &[], "/lab/other").is_ok());
+        assert!(merged(DEFAULT_YAML, &[], &[], "/lab/other").is_ok());
     }
 
-    /// The stored YAML parses back to the same config, bit for bit.
+    /// The stored YAML parses back to the same parameters, bit for bit.
     #[test]
-    fn config_yaml_round_trips() {
-        let c = Config {
-            offset: 0.0123,
-            damping_alpha: 3.5,
-            mt1: -0.0371,
-            ..Config::embedded_default()
+    fn stored_yaml_round_trips() {
+        let d = Params::embedded_default();
+        let p = Params {
+            model: d
+                .model
+                .edited(|r| {
+                    r.slider.offset = 0.0123;
+                    r.damping.alpha = 3.5;
+                    r.torque.mt1 = -0.0371;
+                })
+                .unwrap(),
+            node: d.node,
         };
-        let back = Config::from_yaml(&config_yaml(&c), "flexcrank").unwrap();
-        assert_eq!(back, c);
+        let back = Params::from_yaml(&p.to_yaml(), "flexcrank").unwrap();
+        assert_eq!(back, p);
     }
 
     #[test]
-    fn every_config_value_is_declared_with_its_type() {
-        let p = declared_parameters(&Config::embedded_default());
+    fn every_value_is_declared_with_its_type() {
+        let p = Params::embedded_default().declared();
         let get = |n: &str| p.iter().find(|(k, _)| k == n).map(|(_, v)| v.clone());
         assert_eq!(get("crank.length"), Some(ParameterValue::Double(0.1)));
         assert_eq!(get("mesh.n_rod"), Some(ParameterValue::Integer(2)));

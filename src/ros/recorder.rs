@@ -10,7 +10,8 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use crate::bag::{cdr, BagError, BagWriter, TopicInfo};
+use super::msgs::encode;
+use crate::bag::{BagError, BagWriter, TopicInfo};
 
 /// Where and how to record.
 #[derive(Debug, Clone)]
@@ -88,9 +89,10 @@ impl Recorder {
                 // a futex call on the node's side each) cost more than the
                 // writing. Draining every 10 ms needs a queue of 40 samples.
                 let stop = |e: BagError| {
-                    log::error!("recording stopped: {e}");
+                    let reason = crate::error_chain(&e);
+                    log::error!("recording stopped: {reason}");
                     if let Ok(mut f) = st.failed.lock() {
-                        *f = Some(e.to_string());
+                        *f = Some(reason);
                     }
                 };
                 loop {
@@ -147,7 +149,11 @@ impl Recorder {
                             .collect::<Vec<_>>()
                             .join(", ")
                     ),
-                    Err(e) => log::error!("cannot finish the bag {}: {e}", dir.display()),
+                    Err(e) => log::error!(
+                        "cannot finish the bag {}: {}",
+                        dir.display(),
+                        crate::error_chain(&e)
+                    ),
                 }
             })
             .map_err(|e| BagError::Io {
@@ -160,7 +166,7 @@ impl Recorder {
 
     /// Records a message (serialized here exactly as it goes on the wire).
     pub fn record<M: serde::Serialize>(&self, topic: usize, log_ns: u64, publish_ns: u64, msg: &M) {
-        let Ok(data) = cdr(msg) else { return };
+        let Ok(data) = encode(msg) else { return };
         match self.tx.try_send((topic, log_ns, publish_ns, data)) {
             Ok(()) => {
                 self.status.queued.fetch_add(1, Ordering::Relaxed);

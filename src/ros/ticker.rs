@@ -12,8 +12,10 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::config::Config;
+use super::pacer::{raise_priority, Pacer};
+use super::params::NodeConfig;
 use crate::sim::{Simulator, State};
+use crate::stats::percentile;
 
 /// The latest torque command and the counters the DDS side keeps.
 #[derive(Debug, Default)]
@@ -43,13 +45,16 @@ impl Commands {
     }
 }
 
+/// The tick loop's answer to a request: done, or why not.
+pub type Reply = tokio::sync::oneshot::Sender<Result<(), String>>;
+
 /// Requests to the tick loop.
 #[derive(Debug)]
 pub enum Control {
     /// Back to the initial state (also clears a trip).
-    Reset(std::sync::mpsc::Sender<Result<(), String>>),
+    Reset(Reply),
     /// Pause (true) or resume (false).
-    Pause(bool, std::sync::mpsc::Sender<Result<(), String>>),
+    Pause(bool, Reply),
     /// Stop the loop.
     Shutdown,
 }
@@ -133,107 +138,30 @@ pub struct TickerIo {
     pub output: tokio::sync::mpsc::Sender<Output>,
 }
 
-struct Pacer {
-    start: libc::timespec,
-    period_ns: i128,
-    spin_ns: i128,
-}
-
-fn now_ts() -> libc::timespec {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes a timespec we own.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts
-}
-
-fn ts_ns(ts: &libc::timespec) -> i128 {
-    i128::from(ts.tv_sec) * 1_000_000_000 + i128::from(ts.tv_nsec)
-}
-
-impl Pacer {
-    fn new(period: f64, spin: f64) -> Self {
-        // A 1 ns timer slack makes the kernel wake us at the deadline
-        // instead of up to 50 µs later (the default slack).
-        // SAFETY: prctl with PR_SET_TIMERSLACK takes an integer argument.
-        unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) };
-        Pacer {
-            start: now_ts(),
-            period_ns: (period * 1e9).round() as i128,
-            spin_ns: (spin * 1e9).round() as i128,
-        }
-    }
-
-    /// Sleeps until deadline k; returns its lateness in ns (≥ 0).
-    fn wait(&self, k: u64) -> i128 {
-        let deadline = ts_ns(&self.start) + i128::from(k) * self.period_ns;
-        let wake = deadline - self.spin_ns;
-        let ts = libc::timespec {
-            tv_sec: (wake / 1_000_000_000) as libc::time_t,
-            tv_nsec: (wake % 1_000_000_000) as libc::c_long,
-        };
-        loop {
-            // SAFETY: absolute sleep on CLOCK_MONOTONIC with a valid timespec.
-            let r = unsafe {
-                libc::clock_nanosleep(
-                    libc::CLOCK_MONOTONIC,
-                    libc::TIMER_ABSTIME,
-                    &ts,
-                    std::ptr::null_mut(),
-                )
-            };
-            if r != libc::EINTR {
-                break;
-            }
-        }
-        let mut now = ts_ns(&now_ts());
-        while now < deadline {
-            std::hint::spin_loop();
-            now = ts_ns(&now_ts());
-        }
-        now - deadline
-    }
-}
-
-/// Asks for SCHED_FIFO (priority 50, below the kernel's own threads) for
-/// this thread, as real-time control loops do; without the privilege the
-/// loop runs at normal priority and says so. The thread sleeps between
-/// ticks, so it cannot starve the DDS threads.
-fn raise_priority() {
-    let param = libc::sched_param { sched_priority: 50 };
-    // SAFETY: pthread_self is this thread; param is a valid sched_param.
-    let r = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
-    if r == 0 {
-        log::info!("tick thread runs at SCHED_FIFO priority 50");
-    } else {
-        log::info!("tick thread at normal priority (SCHED_FIFO not permitted: error {r})");
-    }
-}
-
-/// Runs the tick loop until [`Control::Shutdown`] or until the output
-/// channel closes.
-pub fn run(config: Config, io: TickerIo) {
-    let nc = config.node.clone();
-    let mut sim = match Simulator::new(&config) {
-        Ok(s) => s,
-        Err(e) => {
-            log::error!("cannot start the simulator: {e}");
-            return;
-        }
-    };
+/// Runs the tick loop on `sim` until [`Control::Shutdown`] or until the
+/// output channel closes.
+pub fn run(mut sim: Simulator, nc: NodeConfig, io: TickerIo) {
     let period = 1.0 / nc.publish_rate;
-    let uses_command = config.torque_source.uses_command();
+    let uses_command = sim.config().torque.source.uses_command();
     let mut status = Status::Running;
     let mut message = String::new();
     let mut command = 0.0;
     let mut last_command_time: Option<f64> = None;
     let mut watchdog = false;
     let realtime = nc.real_time_factor > 0.0 && !nc.lockstep;
-    let pacer = realtime.then(|| Pacer::new(period / nc.real_time_factor, nc.busy_wait_us * 1e-6));
+    let pacer = realtime.then(|| {
+        Pacer::new(
+            Duration::from_secs_f64(period / nc.real_time_factor),
+            Duration::from_secs_f64(nc.busy_wait_us * 1e-6),
+        )
+    });
     if realtime {
-        raise_priority();
+        match raise_priority() {
+            Ok(()) => log::info!("tick thread runs at SCHED_FIFO priority 50"),
+            Err(r) => {
+                log::info!("tick thread at normal priority (SCHED_FIFO not permitted: error {r})")
+            }
+        }
     }
     let mut k: u64 = 0;
     let capacity = (nc.publish_rate * nc.real_time_factor.max(1.0) * 2.0) as usize + 16;
@@ -263,7 +191,7 @@ pub fn run(config: Config, io: TickerIo) {
             match io.control.try_recv() {
                 Ok(Control::Shutdown) => return,
                 Ok(Control::Reset(reply)) => {
-                    let r = sim.reset().map_err(|e| e.to_string());
+                    let r = sim.reset().map_err(|e| crate::error_chain(&e));
                     if r.is_ok() {
                         status = Status::Running;
                         message.clear();
@@ -312,7 +240,7 @@ pub fn run(config: Config, io: TickerIo) {
             k += 1;
             if let Some(p) = &pacer {
                 late_ns = p.wait(k);
-                if late_ns > p.period_ns {
+                if late_ns > p.period_ns() {
                     overruns += 1;
                 }
             }
@@ -333,8 +261,8 @@ pub fn run(config: Config, io: TickerIo) {
             let applied = if watchdog { 0.0 } else { command };
             let t0 = Instant::now();
             let mut fault = None;
-            if let Err(e) = sim.advance(nc.steps_per_tick, applied) {
-                fault = Some(format!("solver error: {e}"));
+            if let Err(e) = sim.advance(nc.steps_per_tick(), applied) {
+                fault = Some(format!("solver error: {}", crate::error_chain(&e)));
             }
             let dt_solve = t0.elapsed().as_secs_f64() * 1e6;
             period.solve_sum += dt_solve;
@@ -426,7 +354,7 @@ impl Period {
             if l.is_empty() {
                 0.0
             } else {
-                crate::study::percentile(l, p)
+                percentile(l, p)
             }
         };
         let ticks = self.ticks;

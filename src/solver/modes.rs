@@ -8,8 +8,8 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-use super::newmark::Rayleigh;
 use crate::fem::band::SymBand;
+use crate::fem::system::Rayleigh;
 
 /// One natural mode.
 #[derive(Debug, Clone, PartialEq)]
@@ -31,6 +31,9 @@ pub enum ModesError {
     /// K has a negative eigenvalue beyond round-off.
     #[error("stiffness matrix has a negative eigenvalue {0} (ω² ); the structure is unstable")]
     NegativeStiffness(f64),
+    /// The system has no elastic mode (every mode is a rigid-body one).
+    #[error("the system has no elastic mode")]
+    NoElasticMode,
 }
 
 /// All modes of (K, M), by ascending frequency.

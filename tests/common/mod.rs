@@ -9,7 +9,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
-use flexcrank::ros::node::reliable;
+use flexcrank::ros::topics::reliable;
 use ros2_client::dds::rustdds::Topic;
 use ros2_client::QosProfile;
 
@@ -86,21 +86,20 @@ impl NodeProc {
         self.child.id() as i32
     }
 
-    /// Sends `sig`, waits up to `limit`; returns (exit code, time taken).
+    /// Sends `sig` and waits for the exit (up to `limit`, then kills);
+    /// returns (exit code, time taken). Blocks: from an async test call
+    /// [`stop_in_async`].
     pub fn stop(&mut self, sig: i32, limit: Duration) -> (Option<i32>, Duration) {
         let t0 = Instant::now();
         // SAFETY: kill(2) on our own child's pid.
         unsafe { libc::kill(self.pid(), sig) };
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                return (st.code(), t0.elapsed());
-            }
-            if t0.elapsed() > limit {
+        match wait_exit(&mut self.child, limit) {
+            Some(code) => (code, t0.elapsed()),
+            None => {
                 let _ = self.child.kill();
                 let _ = self.child.wait();
-                return (None, t0.elapsed());
+                (None, t0.elapsed())
             }
-            std::thread::sleep(Duration::from_millis(5));
         }
     }
 
@@ -119,6 +118,47 @@ impl Drop for NodeProc {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// How long a stopped node may take to exit. The node's own waits on the
+/// way out add up to well under a second (the tick loop's next boundary,
+/// the bag thread's 10 ms poll and finish, the spinner's 500 ms grace);
+/// 5 s leaves room for a loaded machine, and the failure this guards
+/// against, a hang, exceeds any bound.
+pub const STOP_LIMIT: Duration = Duration::from_secs(5);
+
+/// Waits for `child` to exit, up to `limit`: `Some(exit code)` (None for a
+/// signal) or `None` if it is still running. Waits in a helper thread, so
+/// no polling sleep.
+pub fn wait_exit(child: &mut Child, limit: Duration) -> Option<Option<i32>> {
+    let pid = child.id() as libc::pid_t;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let waiter = std::thread::spawn(move || {
+        let mut status = 0;
+        // SAFETY: waitpid on our own child; the Child is not waited elsewhere meanwhile.
+        let r = unsafe { libc::waitpid(pid, &mut status, 0) };
+        let _ = tx.send((r, status));
+    });
+    match rx.recv_timeout(limit) {
+        Ok((r, status)) => {
+            let _ = waiter.join();
+            if r != pid {
+                return child.try_wait().ok().flatten().map(|s| s.code());
+            }
+            Some(if libc::WIFEXITED(status) {
+                Some(libc::WEXITSTATUS(status))
+            } else {
+                None
+            })
+        }
+        Err(_) => None,
+    }
+}
+
+/// [`NodeProc::stop`] with [`STOP_LIMIT`] from inside a multi-threaded
+/// tokio test (tokio's way to block there).
+pub fn stop_in_async(node: &mut NodeProc, sig: i32) -> (Option<i32>, Duration) {
+    tokio::task::block_in_place(|| node.stop(sig, STOP_LIMIT))
 }
 
 /// Runs a peer script from tests/peers with the venv python on `domain`,
@@ -168,6 +208,19 @@ pub fn run_peer(domain: u16, script: &str, args: &[&str], limit: Duration) -> se
         .find(|l| l.starts_with('{'))
         .unwrap_or_else(|| panic!("peer {script} printed no JSON:\n{out}\n{err}"));
     serde_json::from_str(line).unwrap()
+}
+
+/// The payloads recorded on `topic` in the bag `dir`, in file order.
+pub fn bag_messages(dir: &Path, topic: &str) -> Vec<Vec<u8>> {
+    let mut r = flexcrank::bag::BagReader::open(dir, false).unwrap();
+    let mut out = Vec::new();
+    while let Some(m) = r.next() {
+        let m = m.unwrap();
+        if r.topics()[m.topic].name == topic {
+            out.push(m.data);
+        }
+    }
+    out
 }
 
 /// Column `name` of a CSV file with a header line.

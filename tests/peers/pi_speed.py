@@ -1,16 +1,27 @@
-"""Closed loop through DDS, the HIL use itself: a PI speed controller in
-rclpy holds the crank at a set speed by publishing torque_command from
-each joint_states message. Prints the speed and midspan-deflection record
-of the last seconds as JSON.
+"""Closed loop through DDS, the HIL use itself, made deterministic: the
+node runs in lockstep (one control period per command), and a PI speed
+controller in rclpy answers each joint_states message with the next
+torque_command. Prints the speed and midspan-deflection record of the last
+seconds of simulated time as JSON.
 
-usage: pi_speed.py SETPOINT_RAD_S DURATION_S
+Start-up: samples sent before discovery are lost, so the controller sends
+zero torque every 50 ms until the first state comes back. Each of those
+commands that got through advances the node one period at rest (zero
+torque, zero initial speed: the state stays exactly at rest), so however
+many there were, the loop then starts from the same state. The controller
+lets them drain until two /diagnostics reports have passed (a second of
+the node's wall time, far longer than a round trip), then answers the last
+state, and from then on exactly one command per state: the same run on
+every machine.
+
+usage: pi_speed.py SETPOINT_RAD_S SIM_DURATION_S
 """
 import sys
-import time
 
 import rclpy
 from rclpy.node import Node
 
+from diagnostic_msgs.msg import DiagnosticArray
 from flexcrank_msgs.msg import MechanismState
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -22,54 +33,81 @@ DURATION = float(sys.argv[2])
 # Gains for J(φ) ≈ 1.7e-3..3.7e-3 kg m²: a ~130 rad/s loop (Kp/J) with the
 # integral zero at ~29 rad/s. The inertia ripple ½J′φ̇² (at twice the
 # revolution frequency, 10 rad/s at 5 rad/s) is held to ~1 % by
-# |1 + L| ≈ 40 there; the phase margin (~77°) survives ~10 ms of delay in
-# this process, so one competing CPU hog on two cores does not upset it.
+# |1 + L| ≈ 40 there; in lockstep the loop has one control period (1 ms)
+# of delay, which costs ~7° of the ~77° phase margin.
 KP, KI = 0.35, 10.0
 
 rclpy.init()
 node = Node("pi_speed_controller")
 pub = node.create_publisher(Float64, "/torque_command", 10)
-state = {"integral": 0.0, "t_prev": None, "speeds": [], "defl": [], "n": 0}
+st = {"phase": "start", "diags": 0, "last": None, "integral": 0.0, "t_prev": None,
+      "t0": None, "speeds": [], "defl": [], "n": 0}
+
+
+def stamp(m):
+    return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+
+def answer(m):
+    t, w = stamp(m), m.velocity[0]
+    e = SETPOINT - w
+    if st["t_prev"] is not None:
+        st["integral"] += e * (t - st["t_prev"])
+    st["t_prev"] = t
+    pub.publish(Float64(data=KP * e + KI * st["integral"]))
+    st["speeds"].append((t - st["t0"], w))
+    st["n"] += 1
 
 
 def on_joints(m):
-    t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-    w = m.velocity[0]
-    e = SETPOINT - w
-    if state["t_prev"] is not None:
-        dt = t - state["t_prev"]
-        if 0 < dt < 0.1:
-            state["integral"] += e * dt
-    state["t_prev"] = t
-    tau = KP * e + KI * state["integral"]
-    pub.publish(Float64(data=tau))
-    state["speeds"].append((t, w))
-    state["n"] += 1
+    st["last"] = m
+    if st["phase"] == "start":
+        st["phase"] = "drain"
+    elif st["phase"] == "run":
+        answer(m)
+
+
+def on_diag(_m):
+    if st["phase"] == "drain":
+        st["diags"] += 1
+        if st["diags"] >= 2:
+            st["phase"] = "run"
+            st["t0"] = stamp(st["last"])
+            answer(st["last"])
 
 
 def on_state(m):
-    t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-    state["defl"].append((t, m.mid_defl, m.crank_angle, m.crank_speed, m.crank_acceleration,
-                          m.rod_angle, m.rod_angular_velocity))
+    if st["phase"] == "run":
+        st["defl"].append((stamp(m) - st["t0"], m.mid_defl, m.crank_angle, m.crank_speed,
+                           m.crank_acceleration, m.rod_angle, m.rod_angular_velocity))
+
+
+def kick():
+    if st["phase"] == "start":
+        pub.publish(Float64(data=0.0))
 
 
 node.create_subscription(JointState, "/joint_states", on_joints, 10)
 node.create_subscription(MechanismState, "/mechanism_state", on_state, 10)
-spin_until(node, lambda: state["n"] > 0, 10.0)
-t0 = time.monotonic()
-spin_until(node, lambda: time.monotonic() - t0 > DURATION, DURATION + 1)
-t_end = state["speeds"][-1][0]
-last = [w for (t, w) in state["speeds"] if t > t_end - 2.0]
-defl = [d[1] for d in state["defl"] if d[0] > t_end - 2.0]
+node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+node.create_timer(0.05, kick)
+if not spin_until(node, lambda: st["phase"] == "run", 20.0):
+    emit({"error": f"no loop: phase {st['phase']}"})
+    sys.exit(1)
+done = spin_until(node, lambda: st["speeds"] and st["speeds"][-1][0] >= DURATION, 120.0)
+t_end = st["speeds"][-1][0]
+last = [w for (t, w) in st["speeds"] if t > t_end - 2.0]
+defl = [d[1] for d in st["defl"] if d[0] > t_end - 2.0]
 emit({
-    "messages": state["n"],
+    "completed": bool(done),
+    "messages": st["n"],
     "sim_time": t_end,
     "last_speeds_min": min(last), "last_speeds_max": max(last),
     "last_speeds_mean": sum(last) / len(last), "last_count": len(last),
     "defl_max_abs": max(abs(d) for d in defl), "defl_count": len(defl),
     "defl_finite": all(d == d and abs(d) < 1.0 for d in defl),
     # (t, mid_defl, phi, phi_dot, phi_ddot, psi, psi_dot) of the last 2.5 s.
-    "states": [list(d) for d in state["defl"] if d[0] > t_end - 2.5],
+    "states": [list(d) for d in st["defl"] if d[0] > t_end - 2.5],
 })
 node.destroy_node()
 rclpy.shutdown()

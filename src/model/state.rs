@@ -1,4 +1,5 @@
-//! What the simulator reports after each step.
+//! What a formulation reports after each step: the state every consumer
+//! (CSV, messages, bags, replay) reads.
 
 use crate::fem::mesh::Link;
 

@@ -1,0 +1,162 @@
+//! The formulations of the mechanism's dynamics, behind one seam.
+//!
+//! A formulation owns its model and state and advances by one solver step
+//! Δt under a supplied torque; [`crate::sim::Simulator`] is the facade that
+//! counts steps and time, gates the torque command by the configured
+//! source and fills the output [`State`]. Today's formulation is the
+//! paper's kineto-elastodynamic one ([`ked`]); [`Engine`] is the closed set
+//! the simulator dispatches to without allocation or dynamic calls.
+
+pub mod config;
+pub mod ked;
+pub mod state;
+
+pub use config::{InvalidConfig, ModelConfig, RawModel, TorqueSource};
+pub use state::{NodeDeflection, NodeInfo, State};
+
+use crate::fem::band::NotPositiveDefinite;
+use crate::fem::system::Rayleigh;
+use crate::solver::modes::{Mode, ModesError};
+use crate::solver::newmark::StepFailure;
+
+/// Why a formulation could not be put in its initial state.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StartError {
+    /// The mass matrix at the initial configuration is not positive
+    /// definite (impossible for a checked config; reported, not assumed).
+    #[error("the initial mass matrix is not positive definite")]
+    Mass(#[source] NotPositiveDefinite),
+}
+
+/// Why a step could not be taken. The formulation's state is unchanged.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// The supplied torque is NaN or infinite.
+    #[error("torque command {0} is not a finite number")]
+    NonFiniteTorque(f64),
+    /// The rigid motion produced a non-finite angle or speed.
+    #[error("rigid motion became non-finite at t = {time} s (phi = {phi}, omega = {omega})")]
+    RigidNonFinite {
+        /// Time of the failed step's end, s.
+        time: f64,
+        /// The angle computed.
+        phi: f64,
+        /// The speed computed.
+        omega: f64,
+    },
+    /// The elastic solve failed.
+    #[error("elastic solve failed at t = {time} s")]
+    Elastic {
+        /// Time of the failed step's end, s.
+        time: f64,
+        /// What failed.
+        #[source]
+        failure: StepFailure,
+    },
+}
+
+/// What every formulation provides to the simulator.
+pub trait Formulation {
+    /// Back to the configured initial state, with no supplied torque.
+    ///
+    /// # Errors
+    /// [`StartError`] if the initial state cannot be set up.
+    fn reset(&mut self) -> Result<(), StartError>;
+
+    /// One step Δt ending at `time`, under the supplied torque `command`
+    /// (N·m; zero when the torque source takes no commands). Commits the
+    /// new state on success and keeps the old one on failure.
+    ///
+    /// # Errors
+    /// [`StepError`].
+    fn step(&mut self, time: f64, command: f64) -> Result<(), StepError>;
+
+    /// Writes the outputs of the committed state into `out` (all fields
+    /// but `step` and `time`, which the simulator keeps).
+    fn fill(&self, out: &mut State);
+
+    /// Names of the elastic DOFs, in the order of [`State::elastic`].
+    fn dof_names(&self) -> &[String];
+
+    /// The nodes of [`State::nodes`].
+    fn node_info(&self) -> &[NodeInfo];
+}
+
+/// The formulations the simulator can run.
+#[derive(Debug, Clone)]
+pub enum Engine {
+    /// The paper's one-way kineto-elastodynamic model.
+    Ked(ked::Ked),
+}
+
+impl Engine {
+    /// The formulation a config asks for, at its initial state.
+    ///
+    /// # Errors
+    /// [`StartError`] if it cannot be started.
+    pub fn new(config: &ModelConfig) -> Result<Self, StartError> {
+        Ok(Engine::Ked(ked::Ked::new(config)?))
+    }
+
+    fn get(&self) -> &dyn Formulation {
+        match self {
+            Engine::Ked(k) => k,
+        }
+    }
+}
+
+// Static dispatch: each arm calls the formulation's method directly.
+impl Formulation for Engine {
+    fn reset(&mut self) -> Result<(), StartError> {
+        match self {
+            Engine::Ked(k) => k.reset(),
+        }
+    }
+
+    #[inline]
+    fn step(&mut self, time: f64, command: f64) -> Result<(), StepError> {
+        match self {
+            Engine::Ked(k) => k.step(time, command),
+        }
+    }
+
+    fn fill(&self, out: &mut State) {
+        self.get().fill(out)
+    }
+
+    fn dof_names(&self) -> &[String] {
+        self.get().dof_names()
+    }
+
+    fn node_info(&self) -> &[NodeInfo] {
+        self.get().node_info()
+    }
+}
+
+/// Natural modes of a mechanism frozen at one crank angle, with what the
+/// analysis left out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModalAnalysis {
+    /// The elastic modes, lowest first.
+    pub modes: Vec<Mode>,
+    /// Rigid-body (zero-frequency) modes found and dropped from `modes`.
+    pub rigid_modes_dropped: usize,
+    /// The damping that gives each mode its damping ratio.
+    pub damping: Rayleigh,
+    /// Names of the coordinates of the mode shapes.
+    pub dof_names: Vec<String>,
+}
+
+/// The natural modes of the configured formulation at crank angle `phi`.
+///
+/// # Errors
+/// [`ModesError`] if the frozen system is not a valid eigenproblem.
+pub fn modal_analysis(config: &ModelConfig, phi: f64) -> Result<ModalAnalysis, ModesError> {
+    let model = ked::KedModel::new(config);
+    Ok(ModalAnalysis {
+        modes: model.modes(phi)?,
+        rigid_modes_dropped: 0,
+        damping: model.damping(),
+        dof_names: model.mesh().dof_names().to_vec(),
+    })
+}

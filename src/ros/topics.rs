@@ -1,0 +1,233 @@
+//! The one table of the node's topics: name, type, QoS and direction.
+//! The node creates its endpoints from it, the recorder registers its
+//! channels from it (in table order, so a topic's recorder index is its
+//! position), `simulate --bag` records its per-tick topics, and the tests
+//! and benchmarks take their QoS from it.
+
+use std::time::Duration;
+
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{MessageTypeName, QosProfile};
+
+use super::args::Names;
+use super::schemas;
+use crate::bag::{Qos, TopicInfo};
+
+/// A topic the node speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Topic {
+    /// std_msgs/Float64 torque commands, in.
+    TorqueCommand,
+    /// sensor_msgs/JointState, out, every tick.
+    JointStates,
+    /// flexcrank_msgs/MechanismState, out, every tick.
+    MechanismState,
+    /// rosgraph_msgs/Clock, out, every tick.
+    Clock,
+    /// diagnostic_msgs/DiagnosticArray, out, 1 Hz.
+    Diagnostics,
+}
+
+/// Whether the node reads or writes a topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// The node subscribes.
+    In,
+    /// The node publishes.
+    Out,
+}
+
+/// The history depth of a topic's endpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Depth {
+    /// `node.qos_depth`.
+    Configured,
+    /// A depth fixed by the topic's convention.
+    Fixed(usize),
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TopicSpec {
+    /// Which topic.
+    pub topic: Topic,
+    /// The name before resolution (relative names take the namespace).
+    pub name: &'static str,
+    /// Package of the message type.
+    pub package: &'static str,
+    /// Name of the message type.
+    pub type_name: &'static str,
+    /// In or out.
+    pub direction: Direction,
+    /// Reliable (true) or best effort (false).
+    pub reliable: bool,
+    /// Transient local (true) or volatile.
+    pub transient_local: bool,
+    /// History depth.
+    pub depth: Depth,
+    /// Published at every control tick (what `simulate --bag` records).
+    pub per_tick: bool,
+}
+
+/// The node's topics.
+pub const TOPICS: [TopicSpec; 5] = [
+    TopicSpec {
+        topic: Topic::TorqueCommand,
+        name: "torque_command",
+        package: "std_msgs",
+        type_name: "Float64",
+        direction: Direction::In,
+        // Best effort matches reliable and best-effort publishers alike
+        // (a reliable reader would not match a best-effort writer).
+        reliable: false,
+        transient_local: false,
+        depth: Depth::Configured,
+        per_tick: false,
+    },
+    TopicSpec {
+        topic: Topic::JointStates,
+        name: "joint_states",
+        package: "sensor_msgs",
+        type_name: "JointState",
+        direction: Direction::Out,
+        reliable: true,
+        transient_local: false,
+        depth: Depth::Configured,
+        per_tick: true,
+    },
+    TopicSpec {
+        topic: Topic::MechanismState,
+        name: "mechanism_state",
+        package: "flexcrank_msgs",
+        type_name: "MechanismState",
+        direction: Direction::Out,
+        reliable: true,
+        transient_local: false,
+        depth: Depth::Configured,
+        per_tick: true,
+    },
+    TopicSpec {
+        topic: Topic::Clock,
+        name: "/clock",
+        package: "rosgraph_msgs",
+        type_name: "Clock",
+        direction: Direction::Out,
+        reliable: true,
+        transient_local: false,
+        depth: Depth::Configured,
+        per_tick: true,
+    },
+    TopicSpec {
+        topic: Topic::Diagnostics,
+        name: "/diagnostics",
+        package: "diagnostic_msgs",
+        type_name: "DiagnosticArray",
+        direction: Direction::Out,
+        reliable: true,
+        transient_local: false,
+        depth: Depth::Configured,
+        per_tick: false,
+    },
+];
+
+impl Topic {
+    /// The topic's row.
+    pub fn spec(self) -> &'static TopicSpec {
+        &TOPICS[self.index()]
+    }
+
+    /// Its position in [`TOPICS`] (and its recorder index).
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// Reliable, volatile, keep-last `depth`: what the node publishes with (a
+/// full history waits up to 10 ms for acknowledgements, then drops).
+pub fn reliable(depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_millis(10)))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// Best effort, volatile, keep-last `depth`.
+pub fn best_effort(depth: usize) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_best_effort()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+impl TopicSpec {
+    /// `pkg/msg/Type`.
+    pub fn ty(&self) -> String {
+        format!("{}/msg/{}", self.package, self.type_name)
+    }
+
+    /// The type name for ros2-client.
+    pub fn message_type(&self) -> MessageTypeName {
+        MessageTypeName::new(self.package, self.type_name)
+    }
+
+    /// The history depth, given `node.qos_depth`.
+    pub fn depth(&self, configured: usize) -> usize {
+        match self.depth {
+            Depth::Configured => configured,
+            Depth::Fixed(d) => d,
+        }
+    }
+
+    /// The QoS of the node's endpoint, given `node.qos_depth`.
+    pub fn qos(&self, configured_depth: usize) -> QosProfile {
+        let depth = self.depth(configured_depth);
+        let q = if self.reliable {
+            reliable(depth)
+        } else {
+            best_effort(depth)
+        };
+        if self.transient_local {
+            q.durability(Durability::TransientLocal)
+        } else {
+            q
+        }
+    }
+
+    /// The resolved name for a node's names and remappings.
+    pub fn resolve(&self, names: &Names) -> String {
+        names.resolve(self.name)
+    }
+
+    /// The topic as a bag records it.
+    ///
+    /// # Panics
+    /// If the table names a type without a definition (a test checks every row).
+    pub fn bag_topic(&self, resolved_name: &str, configured_depth: usize) -> TopicInfo {
+        let ty = self.ty();
+        TopicInfo {
+            name: resolved_name.to_string(),
+            definition: schemas::definition(&ty).expect("every table type has a definition"),
+            type_hash: schemas::type_hash(&ty),
+            qos: Qos {
+                reliable: self.reliable,
+                transient_local: self.transient_local,
+                depth: self.depth(configured_depth),
+            },
+            ty,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_rows_are_in_index_order_and_have_definitions() {
+        for (i, spec) in TOPICS.iter().enumerate() {
+            assert_eq!(spec.topic.index(), i, "{spec:?}");
+            assert!(schemas::definition(&spec.ty()).is_some(), "{spec:?}");
+            assert!(schemas::type_hash(&spec.ty()).is_some(), "{spec:?}");
+        }
+    }
+}
