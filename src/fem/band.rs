@@ -106,9 +106,10 @@ impl SymBand {
 
     /// `y = A x`.
     pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
-        // The mechanism's band is always 6 wide: a constant lets the
-        // compiler unroll the short inner loops.
+        // The mechanism's band is 6 wide in the global DOFs and 5 in a
+        // link's own: a constant lets the compiler unroll the short loops.
         match self.b {
+            5 => mul_vec_impl(&self.data, self.n, 5, x, y),
             6 => mul_vec_impl(&self.data, self.n, 6, x, y),
             b => mul_vec_impl(&self.data, self.n, b, x, y),
         }
@@ -121,6 +122,7 @@ impl SymBand {
     /// the matrix content is then unspecified.
     pub fn factorize(&mut self) -> Result<(), NotPositiveDefinite> {
         match self.b {
+            5 => factorize_impl(&mut self.data, self.n, 5),
             6 => factorize_impl(&mut self.data, self.n, 6),
             b => factorize_impl(&mut self.data, self.n, b),
         }
@@ -129,6 +131,7 @@ impl SymBand {
     /// Solves L Lᵀ x = rhs in place, after [`SymBand::factorize`].
     pub fn solve_in_place(&self, x: &mut [f64]) {
         match self.b {
+            5 => solve_impl(&self.data, self.n, 5, x),
             6 => solve_impl(&self.data, self.n, 6, x),
             b => solve_impl(&self.data, self.n, b, x),
         }

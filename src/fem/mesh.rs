@@ -291,6 +291,23 @@ impl Mesh {
         self.slider_u
     }
 
+    /// A link's element matrices in its own frame (mass, stiffness; the
+    /// same for all its elements) and its element length, m.
+    pub fn element_matrices(&self, link: Link) -> (Mat6, Mat6, f64) {
+        match link {
+            Link::Crank => (
+                self.crank_m,
+                self.crank_k,
+                self.spec.crank_length / self.spec.n_crank as f64,
+            ),
+            Link::Rod => (
+                self.rod_m,
+                self.rod_k,
+                self.spec.rod_length / self.spec.n_rod as f64,
+            ),
+        }
+    }
+
     /// A band matrix of the right shape.
     pub fn new_band(&self) -> SymBand {
         SymBand::new(self.n_dof, self.half_bandwidth)

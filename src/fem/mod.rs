@@ -3,5 +3,6 @@
 
 pub mod band;
 pub mod beam;
+pub mod link;
 pub mod mesh;
 pub mod system;

@@ -4,7 +4,7 @@
 //!
 //! The mesh implements [`LinearSystem`] element by element
 //! ([`super::mesh::MeshFrame`]); [`BandSystem`] wraps assembled band
-//! matrices; the Newmark integrator ([`crate::solver::newmark`]) consumes
+//! matrices; the Newmark integrator (`solver::newmark`, above) consumes
 //! either. Both sides import this module, so neither imports the other.
 
 use super::band::SymBand;

@@ -1,7 +1,7 @@
 //! The formulations of the mechanism's dynamics, behind one seam.
 //!
 //! A formulation owns its model and state and advances by one solver step
-//! Δt under a supplied torque; [`crate::sim::Simulator`] is the facade that
+//! Δt under a supplied torque; `sim::Simulator` (the layer above) is the facade that
 //! counts steps and time, gates the torque command by the configured
 //! source and fills the output [`State`]. Today's formulation is the
 //! paper's kineto-elastodynamic one ([`ked`]); [`Engine`] is the closed set

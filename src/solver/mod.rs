@@ -1,5 +1,6 @@
 //! Time integration and modal analysis.
 
+pub mod condensed;
 pub mod modes;
 pub mod newmark;
 pub mod rigid;

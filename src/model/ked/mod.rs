@@ -9,10 +9,13 @@
 //!    equation, the rigid accelerations of every node;
 //! 3. M(tₙ₊₁), K(tₙ₊₁) in the rotated link frames and the inertial load
 //!    f = −M ẍ₀ (eq. 6; exact for the rigid field, see [`crate::fem::mesh`]);
-//! 4. one Newmark average-acceleration step of eq. 6 with C = αM + βK (eq. 7);
+//! 4. one Newmark average-acceleration step of eq. 6 with C = αM + βK
+//!    (eq. 7), solved by static condensation link by link ([`step`]);
 //! 5. on request, the outputs: node deflections and the midspan deflection.
 //!
 //! The deflections do not feed back on the rigid motion.
+
+pub mod step;
 
 use super::config::ModelConfig;
 use super::state::{NodeDeflection, NodeInfo, State};
@@ -22,8 +25,9 @@ use crate::fem::mesh::{Link, LinkField, Mesh, MeshFrame, MeshSpec, FIXED};
 use crate::fem::system::Rayleigh;
 use crate::mechanism::{Mechanism, Motion, Pose, TorqueLaw};
 use crate::solver::modes::{natural_modes, Mode, ModesError};
-use crate::solver::newmark::{Newmark, NewmarkIntegrator};
+use crate::solver::newmark::Newmark;
 use crate::solver::rigid::rk4_step;
+use step::CondensedKed;
 
 /// The KED model: mechanism, mesh, torque law and damping, with no state.
 #[derive(Debug, Clone)]
@@ -160,7 +164,7 @@ pub struct Ked {
     /// and by the outputs.
     motion: Motion,
     command: f64,
-    elastic: NewmarkIntegrator,
+    elastic: CondensedKed,
     node_info: Vec<NodeInfo>,
 }
 
@@ -182,12 +186,13 @@ impl Ked {
                 s: nd.s,
             })
             .collect();
-        let elastic = NewmarkIntegrator::new(
-            mesh.n_dof(),
-            mesh.half_bandwidth(),
+        let elastic = CondensedKed::new(
+            mesh,
+            config.dt,
             Newmark::AVERAGE_ACCELERATION,
             model.damping(),
-        );
+        )
+        .map_err(StartError::Mass)?;
         let initial = (config.initial.angle, config.initial.speed);
         let motion = model.motion(initial.0, initial.1, 0.0);
         let mut ked = Ked {
@@ -216,9 +221,8 @@ impl Formulation for Ked {
         (self.phi, self.omega) = self.initial;
         self.command = 0.0;
         self.motion = self.model.motion(self.phi, self.omega, 0.0);
-        let zeros = vec![0.0; self.model.mesh().n_dof()];
         self.elastic
-            .start(&self.model.frame(&self.motion), &zeros, &zeros)
+            .start(self.model.mesh(), &self.model.frame(&self.motion))
             .map_err(StartError::Mass)
     }
 
@@ -238,8 +242,9 @@ impl Formulation for Ked {
         if !mo.alpha.is_finite() {
             return Err(StepError::RigidNonFinite { time, phi, omega });
         }
+        let (crank, rod) = model.link_fields(&mo);
         self.elastic
-            .step(self.dt, &model.frame(&mo))
+            .step(&crank, &rod, mo.xb_ddot)
             .map_err(|failure| StepError::Elastic { time, failure })?;
         self.phi = phi;
         self.omega = omega;

@@ -1,0 +1,473 @@
+//! The KED time step by static condensation: eq. 6 integrated by Newmark's
+//! average-acceleration rule (as [`crate::solver::newmark`] does it on the
+//! assembled system), solved link by link in the links' own frames.
+//!
+//! In a link's frame its element matrices never change; eq. 4 only
+//! rotates them into the global frame. So each link's effective matrix
+//! S = (1 + γΔtα) M + (γΔtβ + β_NΔt²) K is assembled once in its frame and
+//! split into interior DOFs (every DOF of the nodes strictly inside the
+//! link, factorised once) and boundary DOFs (the joint nodes A and B).
+//! Condensing the interior gives each link a constant boundary matrix
+//! Ŝ = S_bb − S_bI S_II⁻¹ S_Ib; a step rotates those into the global joint
+//! DOFs (u_A, w_A, θ_A crank, θ_A rod, u_B, θ_B), adds the slider mass,
+//! solves that 6 × 6 system, and recovers the interior by one
+//! back-substitution. The result is the assembled solve's (the same
+//! linear system, eliminated in another order): equal to round-off, at a
+//! cost linear in the DOFs with no per-step factorisation of the band.
+
+// Small dense kernels index several arrays with the same offsets.
+#![allow(clippy::needless_range_loop)]
+
+use crate::fem::beam::{mul_decoupled, Mat6};
+use crate::fem::link::{Kind, LinkLayout, Role};
+use crate::fem::mesh::{Link, LinkField, Mesh, FIXED};
+use crate::fem::system::{LinearSystem, Rayleigh};
+use crate::solver::condensed::Condensed;
+use crate::solver::newmark::{Newmark, StepFailure};
+
+/// The global joint DOFs the links meet at.
+const BORDER: usize = 6;
+
+/// One link, condensed.
+#[derive(Debug, Clone)]
+struct LinkPart {
+    layout: LinkLayout,
+    /// Element length, m.
+    h: f64,
+    m_e: Mat6,
+    k_e: Mat6,
+    /// Global DOFs (u, w, θ) of each node ([`FIXED`] where held).
+    node_dofs: Vec<[usize; 3]>,
+    /// The condensed interior; U = S_Ib.
+    cond: Condensed,
+    /// Ŝ = S_bb − Γ, row-major n_b × n_b.
+    s_hat: Vec<f64>,
+    /// For each boundary node (3 boundary DOFs p, v, θ in order), the
+    /// border indices of its global (u, w, θ) (`NONE` where held).
+    bnodes: Vec<[usize; 3]>,
+    /// Scratch: the node vectors βṽ + x̃ and αṽ + ẍ₀, and the residual, in
+    /// the link frame (3 per node).
+    y: Vec<f64>,
+    z: Vec<f64>,
+    r: Vec<f64>,
+    /// Scratch: interior residual (then accelerations), boundary values.
+    ri: Vec<f64>,
+    t: Vec<f64>,
+    ab: Vec<f64>,
+}
+
+/// No border index.
+const NONE: usize = usize::MAX;
+
+/// Q̂ᵀ B Q̂ for a 3 × 3 node block B of link-frame DOFs (p, v, θ), with
+/// Q̂ = [c s 0; −s c 0; 0 0 1] taking global (u, w, θ) to them: 24
+/// multiplications.
+#[inline]
+fn rotate_block(b: &[f64], nb: usize, c: f64, s: f64) -> [[f64; 3]; 3] {
+    let at = |i: usize, j: usize| b[i * nb + j];
+    // T = B Q̂ (columns), then Q̂ᵀ T (rows).
+    let mut t = [[0.0; 3]; 3];
+    for (i, ti) in t.iter_mut().enumerate() {
+        let (b0, b1) = (at(i, 0), at(i, 1));
+        *ti = [c * b0 - s * b1, s * b0 + c * b1, at(i, 2)];
+    }
+    let mut r = [[0.0; 3]; 3];
+    for j in 0..3 {
+        r[0][j] = c * t[0][j] - s * t[1][j];
+        r[1][j] = s * t[0][j] + c * t[1][j];
+        r[2][j] = t[2][j];
+    }
+    r
+}
+
+/// The condensed KED integrator: Newmark state (x, v, a) in the global
+/// DOFs of [`Mesh`], and the constant link factorisations.
+#[derive(Debug, Clone)]
+pub struct CondensedKed {
+    scheme: Newmark,
+    damping: Rayleigh,
+    dt: f64,
+    links: [LinkPart; 2],
+    /// Global DOF of each border index.
+    border: [usize; BORDER],
+    /// Border index of each global DOF (usize::MAX if not a border DOF).
+    border_of: Vec<usize>,
+    slider_u: usize,
+    slider_mass: f64,
+    x: Vec<f64>,
+    v: Vec<f64>,
+    a: Vec<f64>,
+    xt: Vec<f64>,
+    vt: Vec<f64>,
+    an: Vec<f64>,
+    dense: [[f64; BORDER]; BORDER],
+    rhs: [f64; BORDER],
+}
+
+/// Solves the symmetric positive definite `a x = b` in place (x in `b`)
+/// by Cholesky, overwriting `a`'s lower triangle with the factor.
+fn cholesky_solve(
+    a: &mut [[f64; BORDER]; BORDER],
+    b: &mut [f64; BORDER],
+) -> Result<(), crate::fem::band::NotPositiveDefinite> {
+    for j in 0..BORDER {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(crate::fem::band::NotPositiveDefinite { row: j, pivot: d });
+        }
+        let ljj = d.sqrt();
+        a[j][j] = ljj;
+        for i in j + 1..BORDER {
+            let mut v = a[i][j];
+            for k in 0..j {
+                v -= a[i][k] * a[j][k];
+            }
+            a[i][j] = v / ljj;
+        }
+    }
+    for i in 0..BORDER {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= a[i][k] * b[k];
+        }
+        b[i] = v / a[i][i];
+    }
+    for i in (0..BORDER).rev() {
+        let mut v = b[i];
+        for k in i + 1..BORDER {
+            v -= a[k][i] * b[k];
+        }
+        b[i] = v / a[i][i];
+    }
+    Ok(())
+}
+
+fn effective(m: &Mat6, k: &Mat6, cm: f64, ck: f64) -> Mat6 {
+    let mut s = [[0.0; 6]; 6];
+    for ((sr, mr), kr) in s.iter_mut().zip(m).zip(k) {
+        for ((sv, mv), kv) in sr.iter_mut().zip(mr).zip(kr) {
+            *sv = cm * mv + ck * kv;
+        }
+    }
+    s
+}
+
+impl LinkPart {
+    fn new(
+        mesh: &Mesh,
+        link: Link,
+        cm: f64,
+        ck: f64,
+        border_of: &[usize],
+    ) -> Result<Self, crate::fem::band::NotPositiveDefinite> {
+        let (m_e, k_e, h) = mesh.element_matrices(link);
+        let node_dofs: Vec<[usize; 3]> = mesh
+            .nodes()
+            .iter()
+            .filter(|n| n.link == link)
+            .map(|n| n.dofs)
+            .collect();
+        let last = node_dofs.len() - 1;
+        // Joint nodes: the crank's A (its last), the rod's A and B.
+        let joint = |node: usize| match link {
+            Link::Crank => node == last,
+            Link::Rod => node == 0 || node == last,
+        };
+        let layout = LinkLayout::new(last, |node, _| {
+            if node_dofs[node].iter().all(|&d| d == FIXED) {
+                Kind::Fixed
+            } else if joint(node) {
+                // Both translations of a joint are boundary DOFs, even where
+                // the global w is held (B): they are rotations of (u, w).
+                Kind::Boundary
+            } else {
+                Kind::Interior
+            }
+        });
+        let (ni, nb) = (layout.interior().len(), layout.boundary().len());
+        let part = layout.assemble(&effective(&m_e, &k_e, cm, ck));
+        let cond = Condensed::new(part.ii, &part.ib, nb)?;
+        let mut s_hat = part.bb;
+        for i in 0..nb {
+            for j in 0..nb {
+                s_hat[i * nb + j] -= cond.gram(i, j);
+            }
+        }
+        // Boundary DOFs come in whole nodes (p, v, θ), in node order.
+        let bnodes = layout
+            .boundary()
+            .chunks_exact(3)
+            .map(|c| {
+                let node = c[0] / 3;
+                debug_assert_eq!(c, [3 * node, 3 * node + 1, 3 * node + 2]);
+                node_dofs[node].map(|g| if g == FIXED { NONE } else { border_of[g] })
+            })
+            .collect();
+        let n_local = 3 * (last + 1);
+        Ok(LinkPart {
+            h,
+            m_e,
+            k_e,
+            node_dofs,
+            cond,
+            s_hat,
+            bnodes,
+            y: vec![0.0; n_local],
+            z: vec![0.0; n_local],
+            r: vec![0.0; n_local],
+            ri: vec![0.0; ni],
+            t: vec![0.0; nb],
+            ab: vec![0.0; nb],
+            layout,
+        })
+    }
+
+    /// The link-frame node vectors βṽ + x̃ and αṽ + ẍ₀ of the rigid field
+    /// and the residual −Σ (K_e y_e + M_e z_e), element by element.
+    fn residual(&mut self, xt: &[f64], vt: &[f64], damping: Rayleigh, f: &LinkField) {
+        let get = |a: &[f64], d: usize| if d == FIXED { 0.0 } else { a[d] };
+        let (c, sn) = (f.cos, f.sin);
+        let w2 = f.ang_vel * f.ang_vel;
+        for (k, dofs) in self.node_dofs.iter().enumerate() {
+            let (mut y, mut z) = ([0.0; 3], [0.0; 3]);
+            for ((yi, zi), &d) in y.iter_mut().zip(&mut z).zip(dofs) {
+                let vd = get(vt, d);
+                *yi = damping.beta * vd + get(xt, d);
+                *zi = damping.alpha * vd;
+            }
+            let s = self.h * k as f64;
+            let o = 3 * k;
+            self.y[o] = c * y[0] + sn * y[1];
+            self.y[o + 1] = -sn * y[0] + c * y[1];
+            self.y[o + 2] = y[2];
+            self.z[o] = (c * z[0] + sn * z[1]) + (f.a0_axial - s * w2);
+            self.z[o + 1] = (-sn * z[0] + c * z[1]) + (f.a0_transverse + s * f.ang_acc);
+            self.z[o + 2] = z[2] + f.ang_acc;
+        }
+        self.r.fill(0.0);
+        for e in 0..self.layout.elements() {
+            let o = 3 * e;
+            let mut ye = [0.0; 6];
+            let mut ze = [0.0; 6];
+            ye.copy_from_slice(&self.y[o..o + 6]);
+            ze.copy_from_slice(&self.z[o..o + 6]);
+            let ky = mul_decoupled(&self.k_e, &ye);
+            let mz = mul_decoupled(&self.m_e, &ze);
+            for ((ri, a), b) in self.r[o..o + 6].iter_mut().zip(ky).zip(mz) {
+                *ri -= a + b;
+            }
+        }
+    }
+
+    /// Adds this link's condensed boundary matrix and residual, rotated
+    /// into the global border DOFs, to `dense` and `rhs`.
+    fn add_border(
+        &self,
+        c: f64,
+        sn: f64,
+        dense: &mut [[f64; BORDER]; BORDER],
+        rhs: &mut [f64; BORDER],
+    ) {
+        let nb = self.t.len();
+        for (i, gi) in self.bnodes.iter().enumerate() {
+            // The condensed boundary residual r_b − S_bI S_II⁻¹ r_I, to global.
+            let o = 3 * i;
+            let d = self.layout.boundary();
+            let sv = [
+                self.r[d[o]] - self.t[o],
+                self.r[d[o + 1]] - self.t[o + 1],
+                self.r[d[o + 2]] - self.t[o + 2],
+            ];
+            let g = [c * sv[0] - sn * sv[1], sn * sv[0] + c * sv[1], sv[2]];
+            for (&gi, gv) in gi.iter().zip(g) {
+                if gi != NONE {
+                    rhs[gi] += gv;
+                }
+            }
+            for (j, gj) in self.bnodes.iter().enumerate() {
+                let blk = rotate_block(&self.s_hat[(3 * i) * nb + 3 * j..], nb, c, sn);
+                for (a, &ga) in gi.iter().enumerate() {
+                    if ga == NONE {
+                        continue;
+                    }
+                    for (b, &gb) in gj.iter().enumerate() {
+                        if gb != NONE {
+                            dense[ga][gb] += blk[a][b];
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The boundary DOFs' accelerations from the border's: (p, v) = Q(u, w).
+    fn boundary_from(&mut self, c: f64, sn: f64, border: &[f64; BORDER]) {
+        for (i, gi) in self.bnodes.iter().enumerate() {
+            let get = |g: usize| if g == NONE { 0.0 } else { border[g] };
+            let (u, w, t) = (get(gi[0]), get(gi[1]), get(gi[2]));
+            self.ab[3 * i] = c * u + sn * w;
+            self.ab[3 * i + 1] = -sn * u + c * w;
+            self.ab[3 * i + 2] = t;
+        }
+    }
+}
+
+impl CondensedKed {
+    /// The integrator for `mesh` with time step `dt`, at rest.
+    ///
+    /// # Errors
+    /// If a link's effective matrix is not positive definite.
+    pub fn new(
+        mesh: &Mesh,
+        dt: f64,
+        scheme: Newmark,
+        damping: Rayleigh,
+    ) -> Result<Self, crate::fem::band::NotPositiveDefinite> {
+        let cm = 1.0 + scheme.gamma * dt * damping.alpha;
+        let ck = scheme.gamma * dt * damping.beta + scheme.beta * dt * dt;
+        let n = mesh.n_dof();
+        let nodes = mesh.nodes();
+        let (a_c, a_r, b) = (
+            nodes[mesh.rod_start() - 1].dofs,
+            nodes[mesh.rod_start()].dofs,
+            nodes[mesh.rod_end()].dofs,
+        );
+        let border = [a_c[0], a_c[1], a_c[2], a_r[2], b[0], b[2]];
+        let mut border_of = vec![NONE; n];
+        for (i, &g) in border.iter().enumerate() {
+            border_of[g] = i;
+        }
+        let links = [
+            LinkPart::new(mesh, Link::Crank, cm, ck, &border_of)?,
+            LinkPart::new(mesh, Link::Rod, cm, ck, &border_of)?,
+        ];
+        Ok(CondensedKed {
+            scheme,
+            damping,
+            dt,
+            links,
+            border,
+            border_of,
+            slider_u: mesh.slider_u(),
+            slider_mass: mesh.spec().slider_mass,
+            x: vec![0.0; n],
+            v: vec![0.0; n],
+            a: vec![0.0; n],
+            xt: vec![0.0; n],
+            vt: vec![0.0; n],
+            an: vec![0.0; n],
+            dense: [[0.0; BORDER]; BORDER],
+            rhs: [0.0; BORDER],
+        })
+    }
+
+    /// Displacements.
+    pub fn x(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// Velocities.
+    pub fn v(&self) -> &[f64] {
+        &self.v
+    }
+
+    /// Sets x = v = 0 and the consistent initial acceleration M a = f of
+    /// the assembled system `sys` (allocates: a reset, not a step).
+    ///
+    /// # Errors
+    /// If M is not positive definite.
+    pub fn start(
+        &mut self,
+        mesh: &Mesh,
+        sys: &impl LinearSystem,
+    ) -> Result<(), crate::fem::band::NotPositiveDefinite> {
+        self.x.fill(0.0);
+        self.v.fill(0.0);
+        let mut m = mesh.new_band();
+        sys.residual(&self.x, &self.v, self.damping, &mut self.a);
+        sys.effective_matrix(1.0, 0.0, &mut m);
+        m.factorize()?;
+        m.solve_in_place(&mut self.a);
+        Ok(())
+    }
+
+    /// One step with the link frames and rigid fields at the new time and
+    /// the slider's rigid acceleration. Commits on success.
+    ///
+    /// # Errors
+    /// [`StepFailure`] if the joint system is not positive definite or the
+    /// new state is not finite; the old state is then kept.
+    pub fn step(
+        &mut self,
+        crank: &LinkField,
+        rod: &LinkField,
+        slider_acc: f64,
+    ) -> Result<(), StepFailure> {
+        let Newmark { gamma, beta } = self.scheme;
+        let dt = self.dt;
+        let (cx, cv) = ((0.5 - beta) * dt * dt, (1.0 - gamma) * dt);
+        for i in 0..self.x.len() {
+            self.xt[i] = self.x[i] + dt * self.v[i] + cx * self.a[i];
+            self.vt[i] = self.v[i] + cv * self.a[i];
+        }
+        for row in self.dense.iter_mut() {
+            row.fill(0.0);
+        }
+        self.rhs.fill(0.0);
+        for (part, f) in self.links.iter_mut().zip([crank, rod]) {
+            part.residual(&self.xt, &self.vt, self.damping, f);
+            for (p, &d) in part.layout.interior().iter().enumerate() {
+                part.ri[p] = part.r[d];
+            }
+            part.cond.solve_core(&mut part.ri, &mut part.t);
+            part.add_border(f.cos, f.sin, &mut self.dense, &mut self.rhs);
+        }
+        let cm = 1.0 + gamma * dt * self.damping.alpha;
+        let u = self.border_of[self.slider_u];
+        self.dense[u][u] += cm * self.slider_mass;
+        self.rhs[u] -=
+            self.slider_mass * (slider_acc + self.damping.alpha * self.vt[self.slider_u]);
+        cholesky_solve(&mut self.dense, &mut self.rhs).map_err(StepFailure::NotPositiveDefinite)?;
+        // Accelerations: the border, then each link's interior.
+        for (i, &g) in self.border.iter().enumerate() {
+            self.an[g] = self.rhs[i];
+        }
+        for (part, f) in self.links.iter_mut().zip([crank, rod]) {
+            part.boundary_from(f.cos, f.sin, &self.rhs);
+            part.cond.back_substitute(&mut part.ri, &part.ab);
+            let (c, sn) = (f.cos, f.sin);
+            for (node, dofs) in part.node_dofs.iter().enumerate() {
+                let o = 3 * node;
+                let Role::Interior(p) = part.layout.role(o) else {
+                    continue;
+                };
+                let (ap, av, at) = (part.ri[p], part.ri[p + 1], part.ri[p + 2]);
+                self.an[dofs[0]] = c * ap - sn * av;
+                self.an[dofs[1]] = sn * ap + c * av;
+                self.an[dofs[2]] = at;
+            }
+        }
+        let (bx, gv) = (beta * dt * dt, gamma * dt);
+        let mut finite = true;
+        for i in 0..self.x.len() {
+            self.xt[i] += bx * self.an[i];
+            self.vt[i] += gv * self.an[i];
+            finite &= self.xt[i].is_finite() & self.vt[i].is_finite() & self.an[i].is_finite();
+        }
+        if !finite {
+            let index = (0..self.x.len())
+                .find(|&i| {
+                    !(self.xt[i].is_finite() && self.vt[i].is_finite() && self.an[i].is_finite())
+                })
+                .unwrap_or(0);
+            return Err(StepFailure::NonFinite { index });
+        }
+        std::mem::swap(&mut self.x, &mut self.xt);
+        std::mem::swap(&mut self.v, &mut self.vt);
+        std::mem::swap(&mut self.a, &mut self.an);
+        Ok(())
+    }
+}

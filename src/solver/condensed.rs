@@ -1,0 +1,193 @@
+//! Static condensation of a constant core: solving
+//!
+//! ```text
+//! [ E   B ] [x]   [r]
+//! [ Bᵀ  D ] [y] = [s],      B = U C
+//! ```
+//!
+//! where the core E (n × n, banded, symmetric positive definite) and the
+//! columns U (n × k) never change, and the small border (C: k × m,
+//! D: m × m) is given anew at each solve. Eliminating x,
+//!
+//! ```text
+//! (D − Cᵀ Γ C) y = s − Cᵀ Uᵀ E⁻¹ r,     Γ = Uᵀ E⁻¹ U
+//! x = E⁻¹ r − (E⁻¹ U) C y
+//! ```
+//!
+//! E is factorised once, and E⁻¹U and Γ are computed once, in
+//! [`Condensed::new`]: a solve costs one band back-substitution, k dot
+//! products and k updates of length n, and the small m × m system. This
+//! module holds the core's part; the formulations assemble the border.
+//! Nothing here allocates after `new`.
+
+use crate::fem::band::{NotPositiveDefinite, SymBand};
+
+/// A factorised constant core E with its coupling columns U.
+#[derive(Debug, Clone)]
+pub struct Condensed {
+    e: SymBand,
+    n: usize,
+    k: usize,
+    /// E⁻¹ U, column-major (column j at `j·n ..`).
+    einv_u: Vec<f64>,
+    /// Γ = Uᵀ E⁻¹ U, row-major k × k.
+    gram: Vec<f64>,
+}
+
+impl Condensed {
+    /// Factorises `e` and precomputes E⁻¹U and Γ for the `k` columns `u`
+    /// (column-major, `u.len() == n·k`; a core of dimension 0 is allowed:
+    /// then Γ = 0).
+    ///
+    /// # Errors
+    /// [`NotPositiveDefinite`] if E is not.
+    ///
+    /// # Panics
+    /// If `u.len() != n·k`.
+    pub fn new(mut e: SymBand, u: &[f64], k: usize) -> Result<Self, NotPositiveDefinite> {
+        let n = e.dim();
+        assert_eq!(u.len(), n * k, "U must be n × k");
+        e.factorize()?;
+        let mut einv_u = u.to_vec();
+        for j in 0..k {
+            e.solve_in_place(&mut einv_u[j * n..(j + 1) * n]);
+        }
+        let mut gram = vec![0.0; k * k];
+        for i in 0..k {
+            for j in 0..k {
+                gram[i * k + j] = dot(&u[i * n..(i + 1) * n], &einv_u[j * n..(j + 1) * n]);
+            }
+        }
+        // Symmetric in exact arithmetic; make it so in floating point.
+        for i in 0..k {
+            for j in 0..i {
+                let v = 0.5 * (gram[i * k + j] + gram[j * k + i]);
+                gram[i * k + j] = v;
+                gram[j * k + i] = v;
+            }
+        }
+        Ok(Condensed {
+            e,
+            n,
+            k,
+            einv_u,
+            gram,
+        })
+    }
+
+    /// Dimension n of the core.
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// Number k of coupling columns.
+    pub fn columns(&self) -> usize {
+        self.k
+    }
+
+    /// Γ = Uᵀ E⁻¹ U, entry (i, j).
+    #[inline]
+    pub fn gram(&self, i: usize, j: usize) -> f64 {
+        self.gram[i * self.k + j]
+    }
+
+    /// Column j of E⁻¹ U.
+    pub fn einv_u(&self, j: usize) -> &[f64] {
+        &self.einv_u[j * self.n..(j + 1) * self.n]
+    }
+
+    /// `t = Uᵀ E⁻¹ r` (= (E⁻¹U)ᵀ r, E being symmetric), k values; then
+    /// `r` is overwritten with E⁻¹ r.
+    pub fn solve_core(&self, r: &mut [f64], t: &mut [f64]) {
+        for (j, tj) in t.iter_mut().enumerate().take(self.k) {
+            *tj = dot(self.einv_u(j), r);
+        }
+        self.e.solve_in_place(r);
+    }
+
+    /// `x −= (E⁻¹U) c`, with the k coefficients `c = C y`.
+    pub fn back_substitute(&self, x: &mut [f64], c: &[f64]) {
+        for (j, &cj) in c.iter().enumerate().take(self.k) {
+            if cj != 0.0 {
+                for (xi, ui) in x.iter_mut().zip(self.einv_u(j)) {
+                    *xi -= cj * ui;
+                }
+            }
+        }
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    /// The condensed solve against a dense solve of the whole bordered
+    /// system: a random SPD band core, three columns, a two-unknown border.
+    #[test]
+    fn condensed_solve_equals_the_dense_one() {
+        let (n, b, m) = (12usize, 3usize, 2usize);
+        let mut e = SymBand::new(n, b);
+        for i in 0..n {
+            for j in i.saturating_sub(b)..i {
+                e.add(i, j, ((i * 5 + j * 3) % 7) as f64 / 7.0 - 0.5);
+            }
+            e.add(i, i, 2.0 * b as f64 + 1.0);
+        }
+        let k = 3;
+        let u: Vec<f64> = (0..n * k)
+            .map(|i| ((i * 13) % 11) as f64 / 11.0 - 0.4)
+            .collect();
+        let c = [[0.3, -1.2], [0.8, 0.1], [-0.5, 0.7]]; // k × m
+        let d = [[9.0, 0.4], [0.4, 7.0]];
+        let cond = Condensed::new(e.clone(), &u, k).unwrap();
+        // Dense bordered matrix [E, UC; (UC)ᵀ, D].
+        let ud = DMatrix::from_fn(n, k, |i, j| u[j * n + i]);
+        let cd = DMatrix::from_fn(k, m, |i, j| c[i][j]);
+        let bm = &ud * &cd;
+        let mut full = DMatrix::zeros(n + m, n + m);
+        full.view_mut((0, 0), (n, n)).copy_from(&e.to_dense());
+        full.view_mut((0, n), (n, m)).copy_from(&bm);
+        full.view_mut((n, 0), (m, n)).copy_from(&bm.transpose());
+        full.view_mut((n, n), (m, m))
+            .copy_from(&DMatrix::from_fn(m, m, |i, j| d[i][j]));
+        let r: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).cos()).collect();
+        let s = [0.25, -1.5];
+        let rhs = DVector::from_iterator(n + m, r.iter().copied().chain(s));
+        let want = full.lu().solve(&rhs).unwrap();
+        // Condensed: t, E⁻¹r, the 2 × 2 Schur system, back-substitution.
+        let mut x = r.clone();
+        let mut t = [0.0; 3];
+        cond.solve_core(&mut x, &mut t);
+        let mut schur = DMatrix::from_fn(m, m, |i, j| d[i][j]);
+        let mut srhs = DVector::from_column_slice(&s);
+        for a in 0..m {
+            for bb in 0..m {
+                for i in 0..k {
+                    for j in 0..k {
+                        schur[(a, bb)] -= c[i][a] * cond.gram(i, j) * c[j][bb];
+                    }
+                }
+            }
+            for i in 0..k {
+                srhs[a] -= c[i][a] * t[i];
+            }
+        }
+        let y = schur.cholesky().unwrap().solve(&srhs);
+        let coef: Vec<f64> = (0..k)
+            .map(|i| (0..m).map(|a| c[i][a] * y[a]).sum())
+            .collect();
+        cond.back_substitute(&mut x, &coef);
+        for i in 0..n {
+            assert!((x[i] - want[i]).abs() < 1e-12, "x[{i}]");
+        }
+        for a in 0..m {
+            assert!((y[a] - want[n + a]).abs() < 1e-12, "y[{a}]");
+        }
+    }
+}
