@@ -1,8 +1,10 @@
 # flexcrank's embedded default, what `flexcrank` runs with no arguments:
-# the paper's mechanism (Table 1, rod at maximal stiffness), driven by the
-# paper's torque law PLUS the torque commands received on `torque_command`,
-# so that a newcomer sees the paper's motion and a `ros2 topic pub` has a
-# visible effect. For controller testing use config/hil.yaml.
+# the paper's mechanism (Table 1, rod at maximal stiffness) in the coupled
+# formulation, driven by the paper's torque law PLUS the torque commands
+# received on `torque_command`, against a bearing friction that holds it at
+# a steady ~50 rad/s, so that a newcomer sees the paper's motion settle and
+# a `ros2 topic pub` has a visible effect. For controller testing use
+# config/hil.yaml.
 flexcrank:
   ros__parameters:
     crank:                      # nominal section (Table 1, "Crank")
@@ -32,6 +34,12 @@ flexcrank:
       n_rod: 2                  # "... the connecting rod by two finite elements"
     dt: 1.0e-5                  # s; 420 steps per period of the first mode (238 Hz); the implicit
                                 #   integrator stays stable for the 34 kHz axial mode (omega*dt = 2.1)
+    formulation: coupled        # rigid and elastic motion together: the drive feels the rod
+    load:
+      crank_viscous: 2.0e-3     # N m s/rad at the bearing: the law's mean torque 0.1 N m
+                                #   balances it at 50 rad/s, a steady state to watch
+      slider_viscous: 0.0       # N s/m
+      slider_force: 0.0         # N along +x
     initial:
       angle: 0.0                # rad, "zero initial conditions for crank angle
       speed: 0.0                # rad/s   and crank rotational speed"

@@ -1,5 +1,7 @@
 # Hardware-in-the-loop set-up for controller testing: the paper's mechanism
-# (rod at maximal stiffness) driven by the torque commands alone. With no
+# (rod at maximal stiffness) in the coupled formulation (the crank angle a
+# controller reads feels the flexible rod), driven by the torque commands
+# alone. With no
 # command for node.command_timeout the command torque falls to 0 (watchdog).
 flexcrank:
   ros__parameters:
@@ -30,6 +32,7 @@ flexcrank:
       n_rod: 2                  # "... the connecting rod by two finite elements"
     dt: 1.0e-5                  # s; 420 steps per period of the first mode (238 Hz); the implicit
                                 #   integrator stays stable for the 34 kHz axial mode (omega*dt = 2.1)
+    formulation: coupled        # rigid and elastic motion together: the drive feels the rod
     initial:
       angle: 0.0                # rad, "zero initial conditions for crank angle
       speed: 0.0                # rad/s   and crank rotational speed"

@@ -33,6 +33,7 @@ flexcrank:
       n_rod: 2                  # "... the connecting rod by two finite elements"
     dt: 1.0e-5                  # s; 420 steps per period of the first mode (238 Hz); the implicit
                                 #   integrator stays stable for the 34 kHz axial mode (omega*dt = 2.1)
+    formulation: ked            # the paper's one-way (kineto-elastodynamic) model
     initial:
       angle: 0.0                # rad, "zero initial conditions for crank angle
       speed: 0.0                # rad/s   and crank rotational speed"

@@ -27,6 +27,25 @@
 //! and Lagrange's equation is J(φ) φ̈ + ½ J′(φ) φ̇² = M_t.
 //! The torque law of the paper (eq. 13) is M_t = M_t0 + M_t1 sin φ.
 
+/// What the mechanism drives: viscous friction at the crank bearing and
+/// at the slider guide, and a constant force on the slider along +x.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Load {
+    /// Bearing friction coefficient, N·m·s/rad.
+    pub crank_viscous: f64,
+    /// Guide friction coefficient, N·s/m.
+    pub slider_viscous: f64,
+    /// Force on the slider, N.
+    pub slider_force: f64,
+}
+
+impl Load {
+    /// The force on the slider along x at slider speed ẋ_B, N.
+    pub fn slider(&self, xb_dot: f64) -> f64 {
+        self.slider_force - self.slider_viscous * xb_dot
+    }
+}
+
 /// Dimensions and inertia of the rigid mechanism.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mechanism {
@@ -154,7 +173,15 @@ impl Mechanism {
         (j, half_dj)
     }
 
-    /// Crank acceleration φ̈ from Lagrange's equation under `torque`.
+    /// The generalized force on φ: the drive torque, the bearing friction
+    /// −c φ̇, and the slider's force F through its virtual work F δx_B
+    /// (δx_B = x_B′ δφ).
+    pub fn generalized_force(&self, p: &Pose, omega: f64, torque: f64, load: &Load) -> f64 {
+        torque - load.crank_viscous * omega + load.slider(p.xb1 * omega) * p.xb1
+    }
+
+    /// Crank acceleration φ̈ from Lagrange's equation under the generalized
+    /// force `torque`.
     pub fn acceleration(&self, p: &Pose, omega: f64, torque: f64) -> f64 {
         let (j, half_dj) = self.inertia(p);
         (torque - half_dj * omega * omega) / j

@@ -251,6 +251,68 @@ fn every_command_explains_itself() {
     }
 }
 
+/// The coupled formulation through the whole offline path: a bag written
+/// by `simulate` that stores `formulation: coupled` and replays bit for bit.
+#[test]
+fn coupled_runs_record_and_replay() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(preset("paper-max-stiffness.yaml")).unwrap();
+    let coupled = base.replace("formulation: ked ", "formulation: coupled ");
+    assert_ne!(coupled, base);
+    let cfg = dir.path().join("coupled.yaml");
+    std::fs::write(&cfg, coupled).unwrap();
+    let bag = dir.path().join("cbag");
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--duration",
+        "0.05",
+        "--output",
+        dir.path().join("c.csv").to_str().unwrap(),
+        "--bag",
+        bag.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stored = flexcrank::bag::BagReader::open(&bag, false)
+        .unwrap()
+        .config_yaml()
+        .unwrap()
+        .to_string();
+    assert!(stored.contains("formulation: coupled"), "{stored}");
+    let o = flexcrank(&["replay", bag.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("identical: 50 recorded states"));
+}
+
+/// A rod soft enough to deflect beyond 1 % of its length draws one
+/// warning naming the small-strain range; the paper's does not.
+#[test]
+fn deflection_beyond_the_small_strain_range_is_warned_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(preset("paper-max-stiffness.yaml")).unwrap();
+    // E of the rod 1000 times lower: ~60 mm of static deflection at speed.
+    let soft = base.replacen("youngs_modulus: 0.71e11   # Pa\n      density", "youngs_modulus: 0.71e8    # Pa\n      density", 1);
+    assert_ne!(soft, base);
+    let cfg = dir.path().join("soft.yaml");
+    std::fs::write(&cfg, soft).unwrap();
+    let out = dir.path().join("x.csv");
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--duration",
+        "0.5",
+        "--output",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert_eq!(e.matches("small-strain range").count(), 1, "{e}");
+    let o = simulate("paper-max-stiffness.yaml", "0.5", out.to_str().unwrap(), &[]);
+    assert!(!stderr(&o).contains("small-strain"), "{}", stderr(&o));
+}
+
 /// Each kind of error exits with its documented code: 2 for input the
 /// user must change, 1 for a failure while running or a divergence.
 #[test]

@@ -1,18 +1,32 @@
 //! `Simulator::step` performs no heap allocation: a counting global
 //! allocator (this test binary only) sees zero allocations across steps.
+//! It counts on the test's own thread only: the test harness's other
+//! threads may allocate at any time (reporting, timers).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use flexcrank::model::FormulationKind;
 use flexcrank::{ModelConfig, Simulator, TorqueSource};
 
 struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Whether this thread's allocations are counted.
+    static COUNTED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+fn count() {
+    if COUNTED.with(|c| c.get()) {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: forwarded unchanged to the system allocator.
         unsafe { System.alloc(layout) }
     }
@@ -21,7 +35,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: forwarded unchanged to the system allocator.
         unsafe { System.realloc(ptr, layout, new) }
     }
@@ -33,11 +47,20 @@ static GLOBAL: Counting = Counting;
 /// One test only in this binary, so no other test thread allocates meanwhile.
 #[test]
 fn step_does_not_allocate() {
-    for n_rod in [2, 32] {
+    COUNTED.with(|c| c.set(true));
+    for (n_rod, formulation) in [
+        (2, FormulationKind::Ked),
+        (32, FormulationKind::Ked),
+        (2, FormulationKind::Coupled),
+        (32, FormulationKind::Coupled),
+    ] {
         let cfg = ModelConfig::paper_max_stiffness()
             .edited(|r| {
-                r.mesh.n_rod = n_rod as i64;
+                r.mesh.n_rod = n_rod;
                 r.torque.source = TorqueSource::LawPlusCommand;
+                r.formulation = formulation;
+                r.load.crank_viscous = 1e-3;
+                r.load.slider_viscous = 0.1;
             })
             .unwrap();
         let mut sim = Simulator::new(&cfg).unwrap();
@@ -55,7 +78,7 @@ fn step_does_not_allocate() {
         assert_eq!(
             after - before,
             0,
-            "n_rod = {n_rod}: {} allocations in 10 000 steps",
+            "{formulation:?}, n_rod = {n_rod}: {} allocations in 10 000 steps",
             after - before
         );
     }

@@ -67,8 +67,10 @@ fn rclpy_sees_topics_services_and_parameters() {
     let n = ms["nodes"].as_array().unwrap();
     let chord = 0.5 * (f(&n[2][7]) + f(&n[4][7]));
     assert!((f(&ms["mid_defl"]) - (f(&n[3][7]) - chord)).abs() < 1e-18);
-    // dof_values in eq. 12 order: u2 equals node 2's u.
-    assert_eq!(f(&ms["dof_values"][0]), f(&n[1][3]));
+    // The default is the coupled model: its first coordinate is the crank
+    // tip's axial deflection in the crank frame, node 2's `axial`.
+    assert_eq!(ms["dof_names"][0], "p2_crank");
+    assert_eq!(f(&ms["dof_values"][0]), f(&n[1][6]));
 
     // /clock: simulation time, advancing, consistent with the stamps.
     let c = out["clock_first_last"].as_array().unwrap();

@@ -110,6 +110,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     out.row(sim.state())?;
     let bar = Progress::new(total);
     let tick = bag.as_ref().map_or(u64::MAX, |b| b.every);
+    let limit = params.model.deflection_limit();
+    let mut warned = false;
     // Advance from event to event (a CSV row, a bag tick, the end): the
     // outputs are filled only there, and the dynamics are bit for bit
     // those of stepping one by one.
@@ -125,6 +127,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .unwrap_or(total);
         let st = sim.advance(next - n, 0.0)?;
         n = next;
+        if !warned && st.mid_defl.abs() > limit {
+            warned = true;
+            eprintln!(
+                "flexcrank: warning: rod midspan deflection {:.3} mm at t = {} s exceeds {:.3} mm (1 % of the rod), the small-strain range of the model",
+                st.mid_defl.abs() * 1e3,
+                st.time,
+                limit * 1e3
+            );
+        }
         if n % every == 0 || n == total {
             out.row(st)?;
         }

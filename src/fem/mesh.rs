@@ -337,25 +337,40 @@ impl Mesh {
     }
 
     /// The elastic system at one instant: the link frames and rigid
-    /// fields of the motion, and the slider's acceleration ẍ_B.
-    pub fn frame(&self, crank: LinkField, rod: LinkField, slider_acc: f64) -> MeshFrame<'_> {
+    /// fields of the motion, the slider's acceleration ẍ_B and the force
+    /// on the slider along x (both act on u_B).
+    pub fn frame(
+        &self,
+        crank: LinkField,
+        rod: LinkField,
+        slider_acc: f64,
+        slider_force: f64,
+    ) -> MeshFrame<'_> {
         MeshFrame {
             mesh: self,
             crank,
             rod,
             slider_acc,
+            slider_force,
         }
     }
 
-    /// Writes the inertial load f = −M ẍ₀ of the rigid motion of both
-    /// links, with −m_s ẍ_B on u_B.
-    pub fn inertial_load(&self, crank: LinkField, rod: LinkField, slider_acc: f64, f: &mut [f64]) {
+    /// Writes the load f = −M ẍ₀ of the rigid motion of both links, with
+    /// −m_s ẍ_B plus the slider force on u_B.
+    pub fn inertial_load(
+        &self,
+        crank: LinkField,
+        rod: LinkField,
+        slider_acc: f64,
+        slider_force: f64,
+        f: &mut [f64],
+    ) {
         let zeros = vec![0.0; self.n_dof];
         let none = Rayleigh {
             alpha: 0.0,
             beta: 0.0,
         };
-        self.frame(crank, rod, slider_acc)
+        self.frame(crank, rod, slider_acc, slider_force)
             .residual(&zeros, &zeros, none, f);
     }
 }
@@ -371,6 +386,7 @@ pub struct MeshFrame<'a> {
     crank: LinkField,
     rod: LinkField,
     slider_acc: f64,
+    slider_force: f64,
 }
 
 impl LinearSystem for MeshFrame<'_> {
@@ -457,6 +473,7 @@ impl LinearSystem for MeshFrame<'_> {
         }
         let u = mesh.slider_u;
         r[u] -= mesh.spec.slider_mass * (self.slider_acc + damping.alpha * v[u]);
+        r[u] += self.slider_force;
     }
 }
 

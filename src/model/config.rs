@@ -63,6 +63,45 @@ impl TorqueSource {
     }
 }
 
+/// Which formulation of the dynamics runs (`formulation`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FormulationKind {
+    /// The paper's kineto-elastodynamic model: the rigid motion drives the
+    /// elastic response one way (the default: the paper's results).
+    #[default]
+    Ked,
+    /// Rigid and elastic motion solved together: the drive feels the links.
+    Coupled,
+}
+
+impl FormulationKind {
+    /// The name used in config files and messages.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FormulationKind::Ked => "ked",
+            FormulationKind::Coupled => "coupled",
+        }
+    }
+}
+
+/// `load.*`: what the mechanism drives, so that a run can reach a steady
+/// state. All zero by default: the paper's case has no friction and no
+/// load.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadConfig {
+    /// Viscous friction at the crank bearing, N·m·s/rad (torque −c φ̇).
+    #[serde(default)]
+    pub crank_viscous: f64,
+    /// Viscous friction at the slider guide, N·s/m (force −c ẋ_B).
+    #[serde(default)]
+    pub slider_viscous: f64,
+    /// A constant force on the slider along +x, N.
+    #[serde(default)]
+    pub slider_force: f64,
+}
+
 /// A uniform link: a straight Euler-Bernoulli beam (`crank.*`, `rod.*`).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -169,6 +208,12 @@ pub struct RawModel {
     /// Initial crank state.
     #[serde(default)]
     pub initial: InitialConfig,
+    /// Which formulation runs.
+    #[serde(default)]
+    pub formulation: FormulationKind,
+    /// Friction and load.
+    #[serde(default)]
+    pub load: LoadConfig,
 }
 
 /// A checked [`RawModel`] (see the module documentation).
@@ -279,6 +324,9 @@ impl TryFrom<RawModel> for ModelConfig {
         }
         finite("initial.angle", raw.initial.angle)?;
         finite("initial.speed", raw.initial.speed)?;
+        non_negative("load.crank_viscous", raw.load.crank_viscous)?;
+        non_negative("load.slider_viscous", raw.load.slider_viscous)?;
+        finite("load.slider_force", raw.load.slider_force)?;
         Ok(ModelConfig { raw })
     }
 }
@@ -345,6 +393,8 @@ impl ModelConfig {
             },
             dt: paper::DT,
             initial: InitialConfig::default(),
+            formulation: FormulationKind::Ked,
+            load: LoadConfig::default(),
         };
         ModelConfig::try_from(raw).expect("the paper's values pass the checks (tested)")
     }
@@ -384,6 +434,16 @@ impl ModelConfig {
     /// Rod elements (even).
     pub fn n_rod(&self) -> usize {
         self.raw.mesh.n_rod as usize
+    }
+
+    /// The largest rod midspan deflection the small-strain theory of both
+    /// formulations is used for, m: 1 % of the rod's length. Beyond it the
+    /// linear strain of eq. 5 (and, in KED, the frozen link frames) are no
+    /// longer a good model: bending strains reach ~1e-3 and the chord
+    /// shortens by ~(8/3)(δ/l)² ≈ 3e-4 of l, the size of the elastic axial
+    /// deformation itself.
+    pub fn deflection_limit(&self) -> f64 {
+        0.01 * self.raw.rod.length
     }
 
     /// Rayleigh damping.
@@ -433,7 +493,7 @@ mod tests {
     fn impossible_values_name_their_key() {
         let base = ModelConfig::paper_max_stiffness();
         type Edit = fn(&mut RawModel);
-        let cases: [(Edit, &str); 11] = [
+        let cases: [(Edit, &str); 13] = [
             (|r| r.crank.length = -0.1, "crank.length"),
             (|r| r.rod.area = 0.0, "rod.area"),
             (|r| r.rod.youngs_modulus = f64::NAN, "rod.youngs_modulus"),
@@ -445,6 +505,8 @@ mod tests {
             (|r| r.dt = -1e-5, "dt"),
             (|r| r.damping.beta = -1.0, "damping.beta"),
             (|r| r.slider.mass = -0.2, "slider.mass"),
+            (|r| r.load.crank_viscous = -1e-3, "load.crank_viscous"),
+            (|r| r.load.slider_force = f64::INFINITY, "load.slider_force"),
         ];
         for (edit, named) in cases {
             let err = base.edited(edit).unwrap_err();

@@ -8,10 +8,11 @@
 //! the simulator dispatches to without allocation or dynamic calls.
 
 pub mod config;
+pub mod coupled;
 pub mod ked;
 pub mod state;
 
-pub use config::{InvalidConfig, ModelConfig, RawModel, TorqueSource};
+pub use config::{FormulationKind, InvalidConfig, LoadConfig, ModelConfig, RawModel, TorqueSource};
 pub use state::{NodeDeflection, NodeInfo, State};
 
 use crate::fem::band::NotPositiveDefinite;
@@ -86,7 +87,9 @@ pub trait Formulation {
 #[derive(Debug, Clone)]
 pub enum Engine {
     /// The paper's one-way kineto-elastodynamic model.
-    Ked(ked::Ked),
+    Ked(Box<ked::Ked>),
+    /// Rigid and elastic motion solved together.
+    Coupled(Box<coupled::Coupled>),
 }
 
 impl Engine {
@@ -95,12 +98,16 @@ impl Engine {
     /// # Errors
     /// [`StartError`] if it cannot be started.
     pub fn new(config: &ModelConfig) -> Result<Self, StartError> {
-        Ok(Engine::Ked(ked::Ked::new(config)?))
+        Ok(match config.formulation {
+            FormulationKind::Ked => Engine::Ked(Box::new(ked::Ked::new(config)?)),
+            FormulationKind::Coupled => Engine::Coupled(Box::new(coupled::Coupled::new(config)?)),
+        })
     }
 
     fn get(&self) -> &dyn Formulation {
         match self {
-            Engine::Ked(k) => k,
+            Engine::Ked(k) => &**k,
+            Engine::Coupled(c) => &**c,
         }
     }
 }
@@ -110,6 +117,7 @@ impl Formulation for Engine {
     fn reset(&mut self) -> Result<(), StartError> {
         match self {
             Engine::Ked(k) => k.reset(),
+            Engine::Coupled(c) => c.reset(),
         }
     }
 
@@ -117,6 +125,7 @@ impl Formulation for Engine {
     fn step(&mut self, time: f64, command: f64) -> Result<(), StepError> {
         match self {
             Engine::Ked(k) => k.step(time, command),
+            Engine::Coupled(c) => c.step(time, command),
         }
     }
 
@@ -152,6 +161,9 @@ pub struct ModalAnalysis {
 /// # Errors
 /// [`ModesError`] if the frozen system is not a valid eigenproblem.
 pub fn modal_analysis(config: &ModelConfig, phi: f64) -> Result<ModalAnalysis, ModesError> {
+    if config.formulation == FormulationKind::Coupled {
+        return coupled::Coupled::modes(config, phi);
+    }
     let model = ked::KedModel::new(config);
     Ok(ModalAnalysis {
         modes: model.modes(phi)?,

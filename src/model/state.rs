@@ -46,6 +46,10 @@ pub struct State {
     pub psi: f64,
     /// Rod angular velocity ψ̇, rad/s.
     pub psi_dot: f64,
+    /// Origin of the rod's frame in the plane, m: the rigid crank pin
+    /// r (cos φ, sin φ) in KED, the deflected crank tip A in the coupled
+    /// model. The rod's node deflections are relative to this frame.
+    pub rod_origin: [f64; 2],
     /// Slider position x_B, m.
     pub slider_x: f64,
     /// Slider velocity ẋ_B, m/s.

@@ -46,6 +46,10 @@ pub fn diagnostics(
             DiagnosticStatus::WARN,
             "watchdog: no torque command within command_timeout, command torque is 0".to_string(),
         ),
+        Status::Running if d.large_deflection => (
+            DiagnosticStatus::WARN,
+            "rod deflection beyond the small-strain range (1 % of the rod length)".to_string(),
+        ),
         Status::Running => (DiagnosticStatus::OK, "running".to_string()),
     };
     let watchdog = if !source.uses_command() {
@@ -100,6 +104,7 @@ pub fn diagnostics(
                 kv("sim_time_s", format!("{:.6}", d.sim_time)),
                 kv("crank_speed_rad_s", format!("{:.4}", d.omega)),
                 kv("mid_defl_m", format!("{:e}", d.mid_defl)),
+                kv("small_strain", if d.large_deflection { "exceeded" } else { "ok" }),
             ]
             .into_iter()
             .chain(bag_values)

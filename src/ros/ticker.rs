@@ -101,6 +101,8 @@ pub struct Diag {
     pub solve_us: (f64, f64),
     /// Watchdog: true while the command torque is zeroed for lack of commands.
     pub watchdog: bool,
+    /// The midspan deflection left the small-strain range in this period.
+    pub large_deflection: bool,
     /// Whether any command has arrived since start or reset.
     pub commanded: bool,
     /// Simulation status.
@@ -148,6 +150,8 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, io: TickerIo) {
     let mut command = 0.0;
     let mut last_command_time: Option<f64> = None;
     let mut watchdog = false;
+    let limit = sim.config().deflection_limit();
+    let mut warned_deflection = false;
     let realtime = nc.real_time_factor > 0.0 && !nc.lockstep;
     let pacer = realtime.then(|| {
         Pacer::new(
@@ -268,6 +272,19 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, io: TickerIo) {
             period.solve_sum += dt_solve;
             period.solve_max = period.solve_max.max(dt_solve);
             let omega = sim.state().omega;
+            let defl = sim.state().mid_defl.abs();
+            if defl > limit {
+                period.large_deflection = true;
+                if !warned_deflection {
+                    warned_deflection = true;
+                    log::warn!(
+                        "rod midspan deflection {:.3} mm at t = {:.6} s exceeds {:.3} mm (1 % of the rod), the small-strain range of the model",
+                        defl * 1e3,
+                        sim.state().time,
+                        limit * 1e3
+                    );
+                }
+            }
             if fault.is_none() && omega.abs() > nc.max_speed {
                 fault = Some(format!(
                     "overspeed: |crank speed| {:.1} rad/s > max_speed {} rad/s",
@@ -318,6 +335,7 @@ struct Period {
     lateness_us: Vec<f64>,
     solve_sum: f64,
     solve_max: f64,
+    large_deflection: bool,
 }
 
 /// What the loop knows beyond timing, for a report.
@@ -339,6 +357,7 @@ impl Period {
             lateness_us: Vec::with_capacity(capacity),
             solve_sum: 0.0,
             solve_max: 0.0,
+            large_deflection: false,
         }
     }
 
@@ -373,6 +392,7 @@ impl Period {
                 self.solve_max,
             ),
             watchdog: h.watchdog,
+            large_deflection: self.large_deflection,
             commanded: h.commanded,
             status: h.status,
             message: h.message.to_string(),
@@ -384,6 +404,7 @@ impl Period {
         l.clear();
         self.solve_sum = 0.0;
         self.solve_max = 0.0;
+        self.large_deflection = false;
         self.ticks = 0;
         self.sim_start = state.time;
         self.start = Instant::now();

@@ -55,6 +55,7 @@ impl Simulator {
             alpha: 0.0,
             psi: 0.0,
             psi_dot: 0.0,
+            rod_origin: [0.0; 2],
             slider_x: 0.0,
             slider_v: 0.0,
             torque: 0.0,

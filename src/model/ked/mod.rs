@@ -23,7 +23,7 @@ use super::{Formulation, StartError, StepError};
 use crate::fem::band::SymBand;
 use crate::fem::mesh::{Link, LinkField, Mesh, MeshFrame, MeshSpec, FIXED};
 use crate::fem::system::Rayleigh;
-use crate::mechanism::{Mechanism, Motion, Pose, TorqueLaw};
+use crate::mechanism::{Load, Mechanism, Motion, Pose, TorqueLaw};
 use crate::solver::modes::{natural_modes, Mode, ModesError};
 use crate::solver::newmark::Newmark;
 use crate::solver::rigid::rk4_step;
@@ -35,6 +35,7 @@ pub struct KedModel {
     mechanism: Mechanism,
     mesh: Mesh,
     law: TorqueLaw,
+    load: Load,
     damping: Rayleigh,
 }
 
@@ -62,8 +63,24 @@ impl KedModel {
             mechanism,
             mesh,
             law: config.applied_law(),
+            load: Load {
+                crank_viscous: config.load.crank_viscous,
+                slider_viscous: config.load.slider_viscous,
+                slider_force: config.load.slider_force,
+            },
             damping: config.rayleigh(),
         }
+    }
+
+    /// The load.
+    pub fn load(&self) -> &Load {
+        &self.load
+    }
+
+    /// The generalized force on φ at a pose and speed for a command.
+    pub fn force(&self, p: &Pose, omega: f64, command: f64) -> f64 {
+        self.mechanism
+            .generalized_force(p, omega, self.torque(p.sin_phi, command), &self.load)
     }
 
     /// The rigid mechanism.
@@ -120,16 +137,19 @@ impl KedModel {
         (crank, rod)
     }
 
-    /// The elastic system of eq. 6 at a rigid motion.
+    /// The elastic system of eq. 6 at a rigid motion (with the slider's
+    /// force on u_B).
     pub fn frame(&self, mo: &Motion) -> MeshFrame<'_> {
         let (crank, rod) = self.link_fields(mo);
-        self.mesh.frame(crank, rod, mo.xb_ddot)
+        self.mesh
+            .frame(crank, rod, mo.xb_ddot, self.load.slider(mo.xb_dot))
     }
 
-    /// The inertial load f = −M ẍ₀ of a rigid motion.
+    /// The inertial load f = −M ẍ₀ of a rigid motion (and the slider's force).
     pub fn inertial_load(&self, mo: &Motion, f: &mut [f64]) {
         let (crank, rod) = self.link_fields(mo);
-        self.mesh.inertial_load(crank, rod, mo.xb_ddot, f);
+        self.mesh
+            .inertial_load(crank, rod, mo.xb_ddot, self.load.slider(mo.xb_dot), f);
     }
 
     /// Natural modes of the constrained elastic system at crank angle φ.
@@ -147,7 +167,7 @@ impl KedModel {
         let pose = self.mechanism.pose(phi);
         let alpha = self
             .mechanism
-            .acceleration(&pose, omega, self.torque(pose.sin_phi, command));
+            .acceleration(&pose, omega, self.force(&pose, omega, command));
         self.mechanism.motion(pose, omega, alpha)
     }
 }
@@ -230,10 +250,10 @@ impl Formulation for Ked {
         let model = &self.model;
         let mech = model.mechanism();
         let pose: &Pose = &self.motion.pose;
-        let k1 = mech.acceleration(pose, self.omega, model.torque(pose.sin_phi, command));
+        let k1 = mech.acceleration(pose, self.omega, model.force(pose, self.omega, command));
         let (phi, omega) = rk4_step(self.phi, self.omega, k1, self.dt, |p, w| {
             let pose = mech.pose(p);
-            mech.acceleration(&pose, w, model.torque(pose.sin_phi, command))
+            mech.acceleration(&pose, w, model.force(&pose, w, command))
         });
         if !(phi.is_finite() && omega.is_finite()) {
             return Err(StepError::RigidNonFinite { time, phi, omega });
@@ -244,7 +264,7 @@ impl Formulation for Ked {
         }
         let (crank, rod) = model.link_fields(&mo);
         self.elastic
-            .step(&crank, &rod, mo.xb_ddot)
+            .step(&crank, &rod, mo.xb_ddot, model.load().slider(mo.xb_dot))
             .map_err(|failure| StepError::Elastic { time, failure })?;
         self.phi = phi;
         self.omega = omega;
@@ -261,6 +281,7 @@ impl Formulation for Ked {
         s.alpha = mo.alpha;
         s.psi = p.psi();
         s.psi_dot = mo.psi_dot;
+        s.rod_origin = self.model.mechanism().point_a(p);
         s.slider_x = p.xb;
         s.slider_v = mo.xb_dot;
         s.torque = self.model.torque(p.sin_phi, self.command);

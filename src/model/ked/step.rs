@@ -394,8 +394,8 @@ impl CondensedKed {
         Ok(())
     }
 
-    /// One step with the link frames and rigid fields at the new time and
-    /// the slider's rigid acceleration. Commits on success.
+    /// One step with the link frames and rigid fields at the new time, the
+    /// slider's rigid acceleration and the force on it. Commits on success.
     ///
     /// # Errors
     /// [`StepFailure`] if the joint system is not positive definite or the
@@ -405,6 +405,7 @@ impl CondensedKed {
         crank: &LinkField,
         rod: &LinkField,
         slider_acc: f64,
+        slider_force: f64,
     ) -> Result<(), StepFailure> {
         let Newmark { gamma, beta } = self.scheme;
         let dt = self.dt;
@@ -430,6 +431,7 @@ impl CondensedKed {
         self.dense[u][u] += cm * self.slider_mass;
         self.rhs[u] -=
             self.slider_mass * (slider_acc + self.damping.alpha * self.vt[self.slider_u]);
+        self.rhs[u] += slider_force;
         cholesky_solve(&mut self.dense, &mut self.rhs).map_err(StepFailure::NotPositiveDefinite)?;
         // Accelerations: the border, then each link's interior.
         for (i, &g) in self.border.iter().enumerate() {

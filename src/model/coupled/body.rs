@@ -1,0 +1,516 @@
+//! A link as a floating-frame body: its inertia invariants, which do not
+//! change, and its inertial and elastic forces at a state.
+//!
+//! A point at arc length x of the link, with the elastic displacement
+//! u(x) = N(x) q in the link's frame (N: eq. 5; q: the link's elastic
+//! coordinates), is at r = R + A(θ)(x̄ + u), x̄ = (x, 0), for the frame's
+//! origin R and angle θ. Newton's law for every point, projected on the
+//! virtual motions δR, δθ, δq, gives (a = Aᵀ R̈, the origin's acceleration
+//! in the frame; Ĩ the 90° turn; μ the mass per length, with the slider's
+//! point mass at the rod's end):
+//!
+//! ```text
+//! F_R = m a + θ̈ Ĩ S(q) + S̄ q̈ − θ̇² S(q) + 2θ̇ Ĩ S̄ q̇
+//! F_θ = S(q)·Ĩᵀa + J(q) θ̈ + s(q)·q̈ + 2θ̇ ρ(q)·q̇
+//! F_q = S̄ᵀ a + s(q) θ̈ + M q̈ − θ̇² ρ(q) + 2θ̇ S̃ q̇ + K q + C q̇ + ∇U_G(q)
+//! ```
+//!
+//! with the invariants m = ∫μ, S₀ = ∫μ x̄, S̄ = ∫μ N, J₀ = ∫μ x², j = ∫μ x N_a,
+//! s̄ = ∫μ x N_t, M = ∫μ NᵀN (the consistent mass of eq. 5), S̃ = ∫μ Nᵀ Ĩ N
+//! (skew), and S(q) = S₀ + S̄ q, J(q) = J₀ + 2 j·q + qᵀMq, s(q) = s̄ + S̃ q,
+//! ρ(q) = j + M q. Nothing is linearised in the kinetic energy: these are
+//! exact for the shape functions. Elastic forces: K q, Rayleigh damping
+//! C = αM + βK on the elastic coordinates only, and the geometric stiffness
+//! of each element's axial force P = EA (p₂ − p₁)/h, from the second-order
+//! strain energy U_G = Σ ½ P vᵀ G v (G = ∫ N_t′ᵀ N_t′, the element's bending
+//! DOFs v): the stiffening of a rotating or axially loaded beam.
+//!
+//! Element matrices are computed once, by Gauss quadrature of eq. 5 (exact
+//! for these polynomials); the forces are formed element by element.
+
+// Small dense kernels index several arrays with the same offsets.
+#![allow(clippy::needless_range_loop)]
+
+use crate::fem::beam::{local_mass, local_stiffness, mul_decoupled, BeamProps, Mat6, Vec6};
+
+/// Which coupling terms the equations keep: all, for the model; switching
+/// one off shows what it does (studies and tests).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Terms {
+    /// Coriolis terms 2θ̇ (S̃q̇, ĨS̄q̇, ρ·q̇).
+    pub coriolis: bool,
+    /// The centrifugal load of the deflection itself, −θ̇² (M q, S̄ q).
+    pub softening: bool,
+    /// The geometric stiffness of the axial force.
+    pub geometric: bool,
+}
+
+impl Default for Terms {
+    fn default() -> Self {
+        Terms {
+            coriolis: true,
+            softening: true,
+            geometric: true,
+        }
+    }
+}
+
+/// No elastic coordinate (a DOF the frame holds).
+pub const HELD: usize = usize::MAX;
+
+/// The 5-point Gauss-Legendre rule on [0, 1]: exact to degree 9.
+const GAUSS: [(f64, f64); 5] = [
+    (0.046_910_077_030_668, 0.118_463_442_528_095),
+    (0.230_765_344_947_158, 0.239_314_335_249_683),
+    (0.5, 0.284_444_444_444_444),
+    (0.769_234_655_052_842, 0.239_314_335_249_683),
+    (0.953_089_922_969_332, 0.118_463_442_528_095),
+];
+
+/// The shape functions of eq. 5 at ξ for an element of length h: axial
+/// row N_a and transverse row N_t, over (p₁, v₁, θ₁, p₂, v₂, θ₂).
+pub fn shape(xi: f64, h: f64) -> (Vec6, Vec6) {
+    let (x2, x3) = (xi * xi, xi * xi * xi);
+    (
+        [1.0 - xi, 0.0, 0.0, xi, 0.0, 0.0],
+        [
+            0.0,
+            1.0 - 3.0 * x2 + 2.0 * x3,
+            h * (xi - 2.0 * x2 + x3),
+            0.0,
+            3.0 * x2 - 2.0 * x3,
+            h * (x3 - x2),
+        ],
+    )
+}
+
+/// Element DOFs 1, 2, 4, 5: the bending ones.
+const BEND: [usize; 4] = [1, 2, 4, 5];
+
+/// The link's frame conventions: which local DOFs (3·node + component)
+/// are held by the frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Frame {
+    /// Clamped at node 0 (the crank at the shaft O): p = v = θ = 0 there.
+    Clamped,
+    /// The chord frame: origin at node 0, x axis through the last node
+    /// (the rod A–B): p = v = 0 at node 0, v = 0 at the last node.
+    Chord,
+}
+
+impl Frame {
+    /// Whether local DOF `component` of `node` (of `last` + 1 nodes) is held.
+    pub fn holds(self, node: usize, component: usize, last: usize) -> bool {
+        match self {
+            Frame::Clamped => node == 0,
+            Frame::Chord => (node == 0 && component < 2) || (node == last && component == 1),
+        }
+    }
+}
+
+/// A link's invariants and element data.
+#[derive(Debug, Clone)]
+pub struct Body {
+    /// Elements.
+    pub elements: usize,
+    /// Element length, m.
+    pub h: f64,
+    /// Number of elastic coordinates.
+    pub n: usize,
+    /// The coordinate of each local DOF (3·node + component), or [`HELD`].
+    pub coord: Vec<usize>,
+    /// Element mass and stiffness (eq. 5), link frame.
+    pub m_e: Mat6,
+    /// Element stiffness.
+    pub k_e: Mat6,
+    /// Element S̃_e = ∫μ (N_tᵀN_a − N_aᵀN_t).
+    pub st_e: Mat6,
+    /// EA / h.
+    pub ea_h: f64,
+    /// G_e over the bending DOFs (v₁, θ₁, v₂, θ₂).
+    pub g_e: [[f64; 4]; 4],
+    /// A point mass at the last node (the slider), kg, and its coordinate
+    /// (the axial p of that node).
+    pub tip_mass: f64,
+    /// The coordinate of the last node's axial DOF.
+    pub tip_p: usize,
+    /// Total mass m, kg.
+    pub mass: f64,
+    /// S₀ₓ = ∫μ x (S₀ = (S₀ₓ, 0)), kg·m.
+    pub s0: f64,
+    /// J₀ = ∫μ x², kg·m².
+    pub j0: f64,
+    /// S̄ axial row ∫μ N_a, per coordinate.
+    pub sbar_a: Vec<f64>,
+    /// S̄ transverse row ∫μ N_t.
+    pub sbar_t: Vec<f64>,
+    /// j = ∫μ x N_a.
+    pub j: Vec<f64>,
+    /// s̄ = ∫μ x N_t.
+    pub s: Vec<f64>,
+}
+
+/// A body's generalized forces (inertial plus elastic) at a state.
+#[derive(Debug, Clone)]
+pub struct Forces {
+    /// F_R in the body frame, N.
+    pub f_r: [f64; 2],
+    /// F_θ, N·m.
+    pub f_theta: f64,
+    /// F_q, one per coordinate.
+    pub f_q: Vec<f64>,
+}
+
+/// The motion of a body's frame: angular velocity and acceleration, and
+/// the origin's acceleration in the body frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameMotion {
+    /// θ̇, rad/s.
+    pub w: f64,
+    /// θ̈, rad/s².
+    pub dw: f64,
+    /// a = Aᵀ R̈, m/s².
+    pub a: [f64; 2],
+}
+
+impl Body {
+    /// The invariants of a uniform link of `length`, `props`, `elements`
+    /// elements in the given frame, with `tip_mass` at its last node.
+    pub fn new(
+        length: f64,
+        props: &BeamProps,
+        elements: usize,
+        frame: Frame,
+        tip_mass: f64,
+    ) -> Self {
+        let h = length / elements as f64;
+        let mu = props.line_mass();
+        let mut coord = Vec::with_capacity(3 * (elements + 1));
+        let mut n = 0;
+        for node in 0..=elements {
+            for c in 0..3 {
+                if frame.holds(node, c, elements) {
+                    coord.push(HELD);
+                } else {
+                    coord.push(n);
+                    n += 1;
+                }
+            }
+        }
+        let mut st_e = [[0.0; 6]; 6];
+        for &(xi, w) in &GAUSS {
+            let (na, nt) = shape(xi, h);
+            for i in 0..6 {
+                for j in 0..6 {
+                    st_e[i][j] += w * h * mu * (nt[i] * na[j] - na[i] * nt[j]);
+                }
+            }
+        }
+        let g = [
+            [36.0, 3.0 * h, -36.0, 3.0 * h],
+            [3.0 * h, 4.0 * h * h, -3.0 * h, -h * h],
+            [-36.0, -3.0 * h, 36.0, -3.0 * h],
+            [3.0 * h, -h * h, -3.0 * h, 4.0 * h * h],
+        ];
+        let g_e = g.map(|r| r.map(|v| v / (30.0 * h)));
+        let (mut sbar_a, mut sbar_t, mut jv, mut sv) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let (mut s0, mut j0) = (0.0, 0.0);
+        for e in 0..elements {
+            let xe = h * e as f64;
+            for &(xi, w) in &GAUSS {
+                let x = xe + h * xi;
+                let dm = w * h * mu;
+                s0 += dm * x;
+                j0 += dm * x * x;
+                let (na, nt) = shape(xi, h);
+                for i in 0..6 {
+                    let c = coord[3 * e + i];
+                    if c == HELD {
+                        continue;
+                    }
+                    sbar_a[c] += dm * na[i];
+                    sbar_t[c] += dm * nt[i];
+                    jv[c] += dm * x * na[i];
+                    sv[c] += dm * x * nt[i];
+                }
+            }
+        }
+        let tip_p = coord[3 * elements];
+        let mut mass = mu * length;
+        if tip_mass > 0.0 {
+            mass += tip_mass;
+            s0 += tip_mass * length;
+            j0 += tip_mass * length * length;
+            if tip_p != HELD {
+                sbar_a[tip_p] += tip_mass;
+                jv[tip_p] += tip_mass * length;
+            }
+        }
+        Body {
+            elements,
+            h,
+            n,
+            coord,
+            m_e: local_mass(props, h),
+            k_e: local_stiffness(props, h),
+            st_e,
+            ea_h: props.youngs_modulus * props.area / h,
+            g_e,
+            tip_mass,
+            tip_p,
+            mass,
+            s0,
+            j0,
+            sbar_a,
+            sbar_t,
+            j: jv,
+            s: sv,
+        }
+    }
+
+    /// An element's coordinates' values (0 where held).
+    #[inline]
+    fn gather(&self, e: usize, q: &[f64]) -> Vec6 {
+        let mut out = [0.0; 6];
+        for (o, &c) in out.iter_mut().zip(&self.coord[3 * e..3 * e + 6]) {
+            if c != HELD {
+                *o = q[c];
+            }
+        }
+        out
+    }
+
+    /// q̇ᵀ (αM + βK) q̇, W.
+    pub fn damping_power(&self, qd: &[f64], alpha: f64, beta: f64) -> f64 {
+        let mut p = 0.0;
+        for e in 0..self.elements {
+            let v = self.gather(e, qd);
+            p += alpha * dot6(&v, &mul_decoupled(&self.m_e, &v))
+                + beta * dot6(&v, &mul_decoupled(&self.k_e, &v));
+        }
+        if self.tip_p != HELD {
+            p += alpha * self.tip_mass * qd[self.tip_p] * qd[self.tip_p];
+        }
+        p
+    }
+
+    /// Strain energy ½ qᵀKq + U_G, J.
+    pub fn strain_energy(&self, q: &[f64]) -> f64 {
+        let mut u = 0.0;
+        for e in 0..self.elements {
+            let qe = self.gather(e, q);
+            let kq = mul_decoupled(&self.k_e, &qe);
+            u += 0.5 * dot6(&qe, &kq);
+            let v = BEND.map(|i| qe[i]);
+            let p = self.ea_h * (qe[3] - qe[0]);
+            u += 0.5 * p * quad4(&self.g_e, &v);
+        }
+        u
+    }
+
+    /// The generalized forces at (q, q̇, q̈) under the frame motion `fm`,
+    /// with Rayleigh damping (α, β) on the elastic coordinates, keeping
+    /// `terms`; `out.f_q` must have n entries.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forces(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        fm: &FrameMotion,
+        (alpha, beta): (f64, f64),
+        terms: Terms,
+        out: &mut Forces,
+    ) {
+        let (w, dw, a) = (fm.w, fm.dw, fm.a);
+        let w2 = w * w;
+        // The switched-off terms get a zero factor.
+        let wc = if terms.coriolis { w } else { 0.0 };
+        let w2s = if terms.softening { w2 } else { 0.0 };
+        let fq = &mut out.f_q;
+        // Link-level terms: S̄ᵀa + s̄ θ̈ − θ̇² j.
+        for i in 0..self.n {
+            fq[i] = self.sbar_a[i] * a[0] + self.sbar_t[i] * a[1] + self.s[i] * dw - w2 * self.j[i];
+        }
+        let (mut q_mq, mut qd_mq, mut qdd_stq) = (0.0, 0.0, 0.0);
+        for e in 0..self.elements {
+            let (qe, qde, qdde) = (self.gather(e, q), self.gather(e, qd), self.gather(e, qdd));
+            let mut acc = [0.0; 6];
+            let mut stiff = [0.0; 6];
+            for i in 0..6 {
+                acc[i] = qdde[i] + alpha * qde[i];
+                stiff[i] = qe[i] + beta * qde[i];
+            }
+            let mq = mul_decoupled(&self.m_e, &qe);
+            let macc = mul_decoupled(&self.m_e, &acc);
+            let kq = mul_decoupled(&self.k_e, &stiff);
+            let stq = mul_skew(&self.st_e, &qe);
+            let stqd = mul_skew(&self.st_e, &qde);
+            q_mq += dot6(&qe, &mq);
+            qd_mq += dot6(&qde, &mq);
+            qdd_stq += dot6(&qdde, &stq);
+            // Geometric stiffness of the axial force.
+            let v = BEND.map(|i| qe[i]);
+            let gv = mul4(&self.g_e, &v);
+            let p = self.ea_h * (qe[3] - qe[0]);
+            let half_vgv =
+                0.5 * self.ea_h * (v[0] * gv[0] + v[1] * gv[1] + v[2] * gv[2] + v[3] * gv[3]);
+            let mut fe = [0.0; 6];
+            for i in 0..6 {
+                fe[i] = macc[i] - w2s * mq[i] + kq[i] + dw * stq[i] + 2.0 * wc * stqd[i];
+            }
+            if terms.geometric {
+                for (k, &i) in BEND.iter().enumerate() {
+                    fe[i] += p * gv[k];
+                }
+                fe[0] -= half_vgv;
+                fe[3] += half_vgv;
+            }
+            for (i, &c) in self.coord[3 * e..3 * e + 6].iter().enumerate() {
+                if c != HELD {
+                    fq[c] += fe[i];
+                }
+            }
+        }
+        // The point mass at the tip: on its axial coordinate only (its
+        // transverse displacement is the frame's, or a coordinate with no
+        // mass of its own).
+        if self.tip_mass > 0.0 && self.tip_p != HELD {
+            let c = self.tip_p;
+            let m = self.tip_mass;
+            fq[c] += m * (qdd[c] + alpha * qd[c] - w2s * q[c]);
+            q_mq += m * q[c] * q[c];
+            qd_mq += m * qd[c] * q[c];
+        }
+        // S(q) = S₀ + S̄q, J(q), s(q)·q̈ = s̄·q̈ + (S̃q)·q̈, ρ(q)·q̇ = j·q̇ + qᵀMq̇.
+        let sx = self.s0 + dot(&self.sbar_a, q);
+        let sy = dot(&self.sbar_t, q);
+        let jq = self.j0 + 2.0 * dot(&self.j, q) + q_mq;
+        let s_qdd = dot(&self.s, qdd) + qdd_stq;
+        let rho_qd = dot(&self.j, qd) + qd_mq;
+        // Softening off: the centrifugal term −θ̇² S(q) keeps only S₀.
+        let (sxs, sys) = if terms.softening {
+            (sx, sy)
+        } else {
+            (self.s0, 0.0)
+        };
+        let (sbar_qdd, sbar_qd) = (
+            [dot(&self.sbar_a, qdd), dot(&self.sbar_t, qdd)],
+            [dot(&self.sbar_a, qd), dot(&self.sbar_t, qd)],
+        );
+        // F_R = m a + θ̈ Ĩ S − θ̇² S + S̄ q̈ + 2θ̇ Ĩ S̄ q̇ (Ĩ (x, y) = (−y, x)).
+        out.f_r = [
+            self.mass * a[0] - dw * sy - w2 * sxs + sbar_qdd[0] - 2.0 * wc * sbar_qd[1],
+            self.mass * a[1] + dw * sx - w2 * sys + sbar_qdd[1] + 2.0 * wc * sbar_qd[0],
+        ];
+        // F_θ = S·Ĩᵀa + J θ̈ + s·q̈ + 2θ̇ ρ·q̇ (S·Ĩᵀa = Sₓ a_y − S_y aₓ).
+        out.f_theta = sx * a[1] - sy * a[0] + jq * dw + s_qdd + 2.0 * wc * rho_qd;
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[inline]
+fn dot6(a: &Vec6, b: &Vec6) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[inline]
+fn mul4(g: &[[f64; 4]; 4], v: &[f64; 4]) -> [f64; 4] {
+    g.map(|r| r[0] * v[0] + r[1] * v[1] + r[2] * v[2] + r[3] * v[3])
+}
+
+#[inline]
+fn quad4(g: &[[f64; 4]; 4], v: &[f64; 4]) -> f64 {
+    let gv = mul4(g, v);
+    v[0] * gv[0] + v[1] * gv[1] + v[2] * gv[2] + v[3] * gv[3]
+}
+
+/// S̃ x for the skew element matrix that couples axial (0, 3) and bending
+/// DOFs only: 16 multiplications.
+#[inline]
+fn mul_skew(s: &Mat6, x: &Vec6) -> Vec6 {
+    let mut y = [0.0; 6];
+    for i in [0, 3] {
+        y[i] = s[i][1] * x[1] + s[i][2] * x[2] + s[i][4] * x[4] + s[i][5] * x[5];
+    }
+    for i in BEND {
+        y[i] = s[i][0] * x[0] + s[i][3] * x[3];
+    }
+    y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rod() -> BeamProps {
+        BeamProps {
+            area: 1.225e-4,
+            second_moment: 2.726e-9,
+            youngs_modulus: 0.71e11,
+            density: 2710.0,
+        }
+    }
+
+    /// The invariants of a uniform bar in closed form: m = μl, S₀ = μl²/2,
+    /// J₀ = μl³/3; S̃ skew; M's quadrature equals eq. 5's consistent mass.
+    #[test]
+    fn invariants_of_a_uniform_bar() {
+        let (l, p) = (0.4, rod());
+        let mu = p.line_mass();
+        for frame in [Frame::Clamped, Frame::Chord] {
+            let b = Body::new(l, &p, 4, frame, 0.0);
+            assert!((b.mass - mu * l).abs() < 1e-15 * b.mass);
+            assert!((b.s0 - mu * l * l / 2.0).abs() < 1e-13 * b.s0);
+            assert!((b.j0 - mu * l.powi(3) / 3.0).abs() < 1e-13 * b.j0);
+            for i in 0..6 {
+                for j in 0..6 {
+                    assert!((b.st_e[i][j] + b.st_e[j][i]).abs() < 1e-18);
+                }
+            }
+            // Σ S̄_a over the axial DOFs of all nodes, including held ones,
+            // would be the mass; here the held ones are left out.
+            let sum: f64 = b.sbar_a.iter().sum();
+            assert!(sum <= b.mass * (1.0 + 1e-12));
+        }
+        let mut mq = [[0.0; 6]; 6];
+        let h = 0.1;
+        for &(xi, w) in &GAUSS {
+            let (na, nt) = shape(xi, h);
+            for i in 0..6 {
+                for j in 0..6 {
+                    mq[i][j] += w * h * p.line_mass() * (na[i] * na[j] + nt[i] * nt[j]);
+                }
+            }
+        }
+        let m = local_mass(&p, h);
+        for i in 0..6 {
+            for j in 0..6 {
+                assert!((mq[i][j] - m[i][j]).abs() < 1e-14 * m[0][0], "{i} {j}");
+            }
+        }
+    }
+
+    /// The geometric stiffness G = ∫ N_t′ᵀ N_t′ by quadrature.
+    #[test]
+    fn geometric_matrix_is_the_slope_integral() {
+        let (h, d) = (0.1, 1e-6);
+        let b = Body::new(0.4, &rod(), 4, Frame::Chord, 0.0);
+        for (a, &i) in BEND.iter().enumerate() {
+            for (c, &j) in BEND.iter().enumerate() {
+                let mut g = 0.0;
+                for &(xi, w) in &GAUSS {
+                    let slope =
+                        |k: usize| (shape(xi + d, h).1[k] - shape(xi - d, h).1[k]) / (2.0 * d * h);
+                    g += w * h * slope(i) * slope(j);
+                }
+                assert!((g - b.g_e[a][c]).abs() < 1e-7 * b.g_e[0][0], "{a} {c}");
+            }
+        }
+    }
+}
