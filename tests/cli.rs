@@ -292,7 +292,11 @@ fn deflection_beyond_the_small_strain_range_is_warned_once() {
     let dir = tempfile::tempdir().unwrap();
     let base = std::fs::read_to_string(preset("paper-max-stiffness.yaml")).unwrap();
     // E of the rod 1000 times lower: ~60 mm of static deflection at speed.
-    let soft = base.replacen("youngs_modulus: 0.71e11   # Pa\n      density", "youngs_modulus: 0.71e8    # Pa\n      density", 1);
+    let soft = base.replacen(
+        "youngs_modulus: 0.71e11   # Pa\n      density",
+        "youngs_modulus: 0.71e8    # Pa\n      density",
+        1,
+    );
     assert_ne!(soft, base);
     let cfg = dir.path().join("soft.yaml");
     std::fs::write(&cfg, soft).unwrap();
@@ -309,7 +313,12 @@ fn deflection_beyond_the_small_strain_range_is_warned_once() {
     assert!(o.status.success(), "{}", stderr(&o));
     let e = stderr(&o);
     assert_eq!(e.matches("small-strain range").count(), 1, "{e}");
-    let o = simulate("paper-max-stiffness.yaml", "0.5", out.to_str().unwrap(), &[]);
+    let o = simulate(
+        "paper-max-stiffness.yaml",
+        "0.5",
+        out.to_str().unwrap(),
+        &[],
+    );
     assert!(!stderr(&o).contains("small-strain"), "{}", stderr(&o));
 }
 

@@ -16,13 +16,15 @@ use super::steps_for;
 use super::table::Table;
 
 /// Reproduces the paper: Table 1 recomputed from ISO 286 beside the printed
-/// values, both stiffness cases simulated (the presets
-/// config/paper-max-stiffness.yaml and config/paper-min-stiffness.yaml,
-/// built in), Figure 3 redrawn (rod midspan deflection, node 3, against
-/// time; also zoomed on the start-up and on the last revolution), and a
-/// markdown summary. Writes into DIR: summary.md, table1.csv,
-/// max-stiffness.csv, min-stiffness.csv (every solver step), figure3*.png
-/// and figure3*.svg. The two runs go in parallel.
+/// values, both stiffness cases simulated with the paper's one-way model
+/// (the presets config/paper-max-stiffness.yaml and
+/// config/paper-min-stiffness.yaml, built in) and the stiff one also with
+/// the coupled model, Figure 3 redrawn (rod midspan deflection, node 3,
+/// against time; also zoomed on the start-up and on the last revolution)
+/// with the three curves, and a markdown summary. Writes into DIR:
+/// summary.md, table1.csv, max-stiffness.csv, min-stiffness.csv,
+/// max-stiffness-coupled.csv (every solver step), figure3*.png and
+/// figure3*.svg. The runs go in parallel.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Output directory (created if missing; files in it are replaced).
@@ -48,6 +50,7 @@ struct Case {
 
 const BLUE: RGBColor = RGBColor(31, 90, 180);
 const RED: RGBColor = RGBColor(200, 40, 40);
+const GREEN: RGBColor = RGBColor(20, 140, 60);
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let steps = steps_for(
@@ -78,6 +81,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             angle: Vec::new(),
             summary: None,
         },
+        Case {
+            name: "max-stiffness-coupled",
+            label: "maximal stiffness, coupled model",
+            config: ModelConfig::paper_max_stiffness()
+                .edited(|r| r.formulation = flexcrank::model::FormulationKind::Coupled)
+                .expect("the preset with another formulation is valid"),
+            color: GREEN,
+            trace: Vec::new(),
+            angle: Vec::new(),
+            summary: None,
+        },
     ];
     let group = ProgressGroup::new();
     std::thread::scope(|scope| -> anyhow::Result<()> {
@@ -95,11 +109,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         Ok(())
     })?;
-    let mut written = vec![
-        a.out.join("summary.md"),
-        a.out.join("max-stiffness.csv"),
-        a.out.join("min-stiffness.csv"),
-    ];
+    let mut written = vec![a.out.join("summary.md")];
+    written.extend(cases.iter().map(|c| a.out.join(format!("{}.csv", c.name))));
     written.extend(figures(&a.out, &cases)?);
     write_atomic(&a.out.join("table1.csv"), table1_csv(&table).as_bytes())?;
     written.push(a.out.join("table1.csv"));
@@ -288,13 +299,12 @@ fn summary_md(
         .iter()
         .map(|c| modal_analysis(&c.config, 0.0))
         .collect::<Result<_, _>>()?;
-    let mut modes = Table::new(&[
-        "mode".to_string(),
-        format!("{} Hz", cases[0].name),
-        "ζ".into(),
-        format!("{} Hz", cases[1].name),
-        "ζ".into(),
-    ]);
+    let mut head = vec!["mode".to_string()];
+    for c in cases {
+        head.push(format!("{} Hz", c.name));
+        head.push("ζ".into());
+    }
+    let mut modes = Table::new(&head);
     for i in 0..4.min(modal[0].modes.len()) {
         let mut row = vec![(i + 1).to_string()];
         for m in &modal {
@@ -326,6 +336,26 @@ fn summary_md(
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
         let _ = writeln!(s, "- {name}");
     }
+    let (ked, cpl) = (
+        cases[0].summary.context("a case did not run")?,
+        cases[2].summary.context("a case did not run")?,
+    );
+    let _ = writeln!(
+        s,
+        "\n## What the coupling changes (maximal stiffness)\n\n\
+         The coupled model lets the crank feel the rod: the shaft angle is a degree of \
+         freedom, the joints sit on the deformed links, and the axial force stiffens the \
+         bending. Peak |mid_defl| {:.4} µm coupled against {:.4} µm one-way ({:+.2} %); crank \
+         speed at the end {:.3} against {:.3} rad/s; first elastic frequency at φ = 0 with \
+         the crank free {:.2} Hz (the one-way model holds the crank's rotation at O: {:.2} Hz).",
+        cpl.peak_mid_defl * 1e6,
+        ked.peak_mid_defl * 1e6,
+        100.0 * (cpl.peak_mid_defl / ked.peak_mid_defl - 1.0),
+        cpl.omega_end,
+        ked.omega_end,
+        modal[2].modes[0].frequency_hz,
+        modal[0].modes[0].frequency_hz,
+    );
     let _ = writeln!(s, "\n![Figure 3](figure3.png)");
     Ok(s)
 }

@@ -28,6 +28,9 @@ pub struct SymBand {
     b: usize,
     /// Row `i` holds columns `i − b ..= i` at offsets `0 ..= b`.
     data: Vec<f64>,
+    /// After [`SymBand::factorize`]: 1 / L[i][i], so that the solves
+    /// multiply (a division would sit on the substitution's critical path).
+    inv_diag: Vec<f64>,
 }
 
 impl SymBand {
@@ -37,6 +40,7 @@ impl SymBand {
             n,
             b,
             data: vec![0.0; n * (b + 1)],
+            inv_diag: vec![0.0; n],
         }
     }
 
@@ -121,19 +125,21 @@ impl SymBand {
     /// [`NotPositiveDefinite`] at the first non-positive or non-finite pivot;
     /// the matrix content is then unspecified.
     pub fn factorize(&mut self) -> Result<(), NotPositiveDefinite> {
+        let inv = &mut self.inv_diag;
         match self.b {
-            5 => factorize_impl(&mut self.data, self.n, 5),
-            6 => factorize_impl(&mut self.data, self.n, 6),
-            b => factorize_impl(&mut self.data, self.n, b),
+            5 => factorize_impl(&mut self.data, inv, self.n, 5),
+            6 => factorize_impl(&mut self.data, inv, self.n, 6),
+            b => factorize_impl(&mut self.data, inv, self.n, b),
         }
     }
 
     /// Solves L Lᵀ x = rhs in place, after [`SymBand::factorize`].
     pub fn solve_in_place(&self, x: &mut [f64]) {
+        let x = &mut x[..self.n];
         match self.b {
-            5 => solve_impl(&self.data, self.n, 5, x),
-            6 => solve_impl(&self.data, self.n, 6, x),
-            b => solve_impl(&self.data, self.n, b, x),
+            5 => solve_fixed::<5>(&self.data, &self.inv_diag, x),
+            6 => solve_fixed::<6>(&self.data, &self.inv_diag, x),
+            b => solve_impl(&self.data, &self.inv_diag, self.n, b, x),
         }
     }
 
@@ -166,7 +172,12 @@ fn mul_vec_impl(data: &[f64], n: usize, b: usize, x: &[f64], y: &mut [f64]) {
 }
 
 #[inline(always)]
-fn factorize_impl(data: &mut [f64], n: usize, b: usize) -> Result<(), NotPositiveDefinite> {
+fn factorize_impl(
+    data: &mut [f64],
+    inv_diag: &mut [f64],
+    n: usize,
+    b: usize,
+) -> Result<(), NotPositiveDefinite> {
     let w = b + 1;
     for j in 0..n {
         let (head, tail) = data.split_at_mut((j + 1) * w);
@@ -179,6 +190,7 @@ fn factorize_impl(data: &mut [f64], n: usize, b: usize) -> Result<(), NotPositiv
         let ljj = d.sqrt();
         row_j[b] = ljj;
         let inv = 1.0 / ljj;
+        inv_diag[j] = inv;
         let row_j = &*row_j;
         for (r1, row_i) in tail.chunks_exact_mut(w).take(b.min(n - 1 - j)).enumerate() {
             // Row i = j + r: L[i][k] at offset k + b − i = (k + b − j) − r.
@@ -195,7 +207,7 @@ fn factorize_impl(data: &mut [f64], n: usize, b: usize) -> Result<(), NotPositiv
 }
 
 #[inline(always)]
-fn solve_impl(data: &[f64], n: usize, b: usize, x: &mut [f64]) {
+fn solve_impl(data: &[f64], inv: &[f64], n: usize, b: usize, x: &mut [f64]) {
     let w = b + 1;
     let x = &mut x[..n];
     // Forward: L y = rhs.
@@ -207,15 +219,60 @@ fn solve_impl(data: &[f64], n: usize, b: usize, x: &mut [f64]) {
             .zip(&done[k0..])
             .map(|(a, c)| a * c)
             .sum();
-        rest[0] = (rest[0] - dot) / row[b];
+        rest[0] = (rest[0] - dot) * inv[i];
     }
     // Backward: Lᵀ x = y, column-oriented so rows are read contiguously.
     for (i, row) in data.chunks_exact(w).enumerate().rev() {
-        let xi = x[i] / row[b];
+        let xi = x[i] * inv[i];
         x[i] = xi;
         let k0 = i.saturating_sub(b);
         for (xk, l) in x[k0..i].iter_mut().zip(&row[k0 + b - i..b]) {
             *xk -= l * xi;
+        }
+    }
+}
+
+/// [`solve_impl`] for a half bandwidth known at compile time: past the
+/// first B rows every row is a fixed-length dot product, unrolled.
+#[inline(always)]
+fn solve_fixed<const B: usize>(data: &[f64], inv: &[f64], x: &mut [f64]) {
+    let n = inv.len();
+    let w = B + 1;
+    let head = n.min(B);
+    // Forward: L y = rhs; the first rows are short (their padding is zero).
+    for i in 0..head {
+        let row = &data[i * w..i * w + B];
+        let mut s = x[i];
+        for k in 0..i {
+            s -= row[B - i + k] * x[k];
+        }
+        x[i] = s * inv[i];
+    }
+    for i in head..n {
+        let row: &[f64; B] = data[i * w..i * w + B].try_into().expect("row of B");
+        let prev: &[f64; B] = x[i - B..i].try_into().expect("B values");
+        let mut s = x[i];
+        for k in 0..B {
+            s -= row[k] * prev[k];
+        }
+        x[i] = s * inv[i];
+    }
+    // Backward: Lᵀ x = y, column by column.
+    for i in (head..n).rev() {
+        let xi = x[i] * inv[i];
+        x[i] = xi;
+        let row: &[f64; B] = data[i * w..i * w + B].try_into().expect("row of B");
+        let prev: &mut [f64; B] = (&mut x[i - B..i]).try_into().expect("B values");
+        for k in 0..B {
+            prev[k] -= row[k] * xi;
+        }
+    }
+    for i in (0..head).rev() {
+        let xi = x[i] * inv[i];
+        x[i] = xi;
+        let row = &data[i * w..i * w + B];
+        for k in 0..i {
+            x[k] -= row[B - i + k] * xi;
         }
     }
 }
@@ -242,7 +299,17 @@ mod tests {
     /// The band solve against nalgebra's dense LU of the same matrix.
     #[test]
     fn band_cholesky_solves_like_dense_lu() {
-        for (n, b) in [(1usize, 0usize), (9, 6), (40, 6), (30, 3), (5, 8)] {
+        // Including the fixed-bandwidth kernels (5, 6) with n below and above B.
+        for (n, b) in [
+            (1usize, 0usize),
+            (9, 6),
+            (40, 6),
+            (4, 6),
+            (20, 5),
+            (3, 5),
+            (30, 3),
+            (5, 8),
+        ] {
             let b: usize = b.min(n - 1);
             let a = sample(n, b);
             let dense = a.to_dense();

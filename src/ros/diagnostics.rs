@@ -104,7 +104,10 @@ pub fn diagnostics(
                 kv("sim_time_s", format!("{:.6}", d.sim_time)),
                 kv("crank_speed_rad_s", format!("{:.4}", d.omega)),
                 kv("mid_defl_m", format!("{:e}", d.mid_defl)),
-                kv("small_strain", if d.large_deflection { "exceeded" } else { "ok" }),
+                kv(
+                    "small_strain",
+                    if d.large_deflection { "exceeded" } else { "ok" },
+                ),
             ]
             .into_iter()
             .chain(bag_values)

@@ -609,8 +609,14 @@ mod tests {
         );
         assert_eq!(get("node.lockstep"), Some(ParameterValue::Boolean(false)));
         assert_eq!(get("dt"), Some(ParameterValue::Double(1e-5)));
-        assert_eq!(get("formulation"), Some(ParameterValue::String("coupled".into())));
-        assert_eq!(get("load.crank_viscous"), Some(ParameterValue::Double(2e-3)));
+        assert_eq!(
+            get("formulation"),
+            Some(ParameterValue::String("coupled".into()))
+        );
+        assert_eq!(
+            get("load.crank_viscous"),
+            Some(ParameterValue::Double(2e-3))
+        );
         assert_eq!(p.len(), 35);
     }
 }

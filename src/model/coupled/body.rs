@@ -119,6 +119,8 @@ pub struct Body {
     pub n: usize,
     /// The coordinate of each local DOF (3·node + component), or [`HELD`].
     pub coord: Vec<usize>,
+    /// The local DOF of each coordinate.
+    pub slot: Vec<usize>,
     /// Element mass and stiffness (eq. 5), link frame.
     pub m_e: Mat6,
     /// Element stiffness.
@@ -159,6 +161,27 @@ pub struct Forces {
     pub f_theta: f64,
     /// F_q, one per coordinate.
     pub f_q: Vec<f64>,
+    /// S(q) = S₀ + S̄q, kg·m (for Newton's matrix).
+    pub s: [f64; 2],
+    /// J(q), kg·m².
+    pub j: f64,
+    /// Scratch: q, q̇, q̈ and F over every local DOF (held ones zero).
+    full: [Vec<f64>; 4],
+}
+
+impl Forces {
+    /// Room for a body's forces.
+    pub fn new(body: &Body) -> Self {
+        let nl = 3 * (body.elements + 1);
+        Forces {
+            f_r: [0.0; 2],
+            f_theta: 0.0,
+            f_q: vec![0.0; body.n],
+            s: [0.0; 2],
+            j: 0.0,
+            full: std::array::from_fn(|_| vec![0.0; nl]),
+        }
+    }
 }
 
 /// The motion of a body's frame: angular velocity and acceleration, and
@@ -237,6 +260,7 @@ impl Body {
             }
         }
         let tip_p = coord[3 * elements];
+        let slot = (0..coord.len()).filter(|&d| coord[d] != HELD).collect();
         let mut mass = mu * length;
         if tip_mass > 0.0 {
             mass += tip_mass;
@@ -252,6 +276,7 @@ impl Body {
             h,
             n,
             coord,
+            slot,
             m_e: local_mass(props, h),
             k_e: local_stiffness(props, h),
             st_e,
@@ -311,7 +336,7 @@ impl Body {
 
     /// The generalized forces at (q, q̇, q̈) under the frame motion `fm`,
     /// with Rayleigh damping (α, β) on the elastic coordinates, keeping
-    /// `terms`; `out.f_q` must have n entries.
+    /// `terms`; `out` from [`Forces::new`] of this body.
     #[allow(clippy::too_many_arguments)]
     pub fn forces(
         &self,
@@ -328,50 +353,79 @@ impl Body {
         // The switched-off terms get a zero factor.
         let wc = if terms.coriolis { w } else { 0.0 };
         let w2s = if terms.softening { w2 } else { 0.0 };
-        let fq = &mut out.f_q;
-        // Link-level terms: S̄ᵀa + s̄ θ̈ − θ̇² j.
-        for i in 0..self.n {
-            fq[i] = self.sbar_a[i] * a[0] + self.sbar_t[i] * a[1] + self.s[i] * dw - w2 * self.j[i];
+        let [fq_full, qf, qdf, qddf] = &mut out.full;
+        for (c, &d) in self.slot.iter().enumerate() {
+            qf[d] = q[c];
+            qdf[d] = qd[c];
+            qddf[d] = qdd[c];
         }
+        fq_full.fill(0.0);
+        let (m, k, st, g) = (&self.m_e, &self.k_e, &self.st_e, &self.g_e);
+        let (ma, mb) = (m[0][0], m[0][3]);
+        let (ka, kb) = (k[0][0], k[0][3]);
         let (mut q_mq, mut qd_mq, mut qdd_stq) = (0.0, 0.0, 0.0);
         for e in 0..self.elements {
-            let (qe, qde, qdde) = (self.gather(e, q), self.gather(e, qd), self.gather(e, qdd));
+            let o = 3 * e;
+            let qe: &[f64; 6] = qf[o..o + 6].try_into().expect("6");
+            let qde: &[f64; 6] = qdf[o..o + 6].try_into().expect("6");
+            let qdde: &[f64; 6] = qddf[o..o + 6].try_into().expect("6");
             let mut acc = [0.0; 6];
             let mut stiff = [0.0; 6];
             for i in 0..6 {
                 acc[i] = qdde[i] + alpha * qde[i];
                 stiff[i] = qe[i] + beta * qde[i];
             }
-            let mq = mul_decoupled(&self.m_e, &qe);
-            let macc = mul_decoupled(&self.m_e, &acc);
-            let kq = mul_decoupled(&self.k_e, &stiff);
-            let stq = mul_skew(&self.st_e, &qe);
-            let stqd = mul_skew(&self.st_e, &qde);
-            q_mq += dot6(&qe, &mq);
-            qd_mq += dot6(&qde, &mq);
-            qdd_stq += dot6(&qdde, &stq);
-            // Geometric stiffness of the axial force.
-            let v = BEND.map(|i| qe[i]);
-            let gv = mul4(&self.g_e, &v);
-            let p = self.ea_h * (qe[3] - qe[0]);
-            let half_vgv =
-                0.5 * self.ea_h * (v[0] * gv[0] + v[1] * gv[1] + v[2] * gv[2] + v[3] * gv[3]);
-            let mut fe = [0.0; 6];
+            // Axial (0, 3) and bending (1, 2, 4, 5) parts of M and K.
+            let mut mq = [0.0; 6];
+            let mut macc = [0.0; 6];
+            let mut kq = [0.0; 6];
+            mq[0] = ma * qe[0] + mb * qe[3];
+            mq[3] = mb * qe[0] + ma * qe[3];
+            macc[0] = ma * acc[0] + mb * acc[3];
+            macc[3] = mb * acc[0] + ma * acc[3];
+            kq[0] = ka * stiff[0] + kb * stiff[3];
+            kq[3] = kb * stiff[0] + ka * stiff[3];
+            for i in BEND {
+                let (mr, kr) = (&m[i], &k[i]);
+                mq[i] = mr[1] * qe[1] + mr[2] * qe[2] + mr[4] * qe[4] + mr[5] * qe[5];
+                macc[i] = mr[1] * acc[1] + mr[2] * acc[2] + mr[4] * acc[4] + mr[5] * acc[5];
+                kq[i] = kr[1] * stiff[1] + kr[2] * stiff[2] + kr[4] * stiff[4] + kr[5] * stiff[5];
+            }
+            let stq = mul_skew(st, qe);
+            // S̃ (θ̈ q + 2θ̇ q̇) in one product.
+            let mut mix = [0.0; 6];
             for i in 0..6 {
-                fe[i] = macc[i] - w2s * mq[i] + kq[i] + dw * stq[i] + 2.0 * wc * stqd[i];
+                mix[i] = dw * qe[i] + 2.0 * wc * qde[i];
+            }
+            let stmix = mul_skew(st, &mix);
+            for i in 0..6 {
+                q_mq += qe[i] * mq[i];
+                qd_mq += qde[i] * mq[i];
+                qdd_stq += qdde[i] * stq[i];
+            }
+            let fe = &mut fq_full[o..o + 6];
+            for i in 0..6 {
+                fe[i] += macc[i] - w2s * mq[i] + kq[i] + stmix[i];
             }
             if terms.geometric {
-                for (k, &i) in BEND.iter().enumerate() {
-                    fe[i] += p * gv[k];
+                // Geometric stiffness of the axial force P = EA (p₂ − p₁)/h.
+                let v = [qe[1], qe[2], qe[4], qe[5]];
+                let gv = mul4(g, &v);
+                let p = self.ea_h * (qe[3] - qe[0]);
+                let half =
+                    0.5 * self.ea_h * (v[0] * gv[0] + v[1] * gv[1] + v[2] * gv[2] + v[3] * gv[3]);
+                for (kk, &i) in BEND.iter().enumerate() {
+                    fe[i] += p * gv[kk];
                 }
-                fe[0] -= half_vgv;
-                fe[3] += half_vgv;
+                fe[0] -= half;
+                fe[3] += half;
             }
-            for (i, &c) in self.coord[3 * e..3 * e + 6].iter().enumerate() {
-                if c != HELD {
-                    fq[c] += fe[i];
-                }
-            }
+        }
+        let fq = &mut out.f_q;
+        // Link-level terms: S̄ᵀa + s̄ θ̈ − θ̇² j, and the elements'.
+        for (c, &d) in self.slot.iter().enumerate() {
+            fq[c] = self.sbar_a[c] * a[0] + self.sbar_t[c] * a[1] + self.s[c] * dw - w2 * self.j[c]
+                + fq_full[d];
         }
         // The point mass at the tip: on its axial coordinate only (its
         // transverse displacement is the frame's, or a coordinate with no
@@ -384,34 +438,41 @@ impl Body {
             qd_mq += m * qd[c] * q[c];
         }
         // S(q) = S₀ + S̄q, J(q), s(q)·q̈ = s̄·q̈ + (S̃q)·q̈, ρ(q)·q̇ = j·q̇ + qᵀMq̇.
-        let sx = self.s0 + dot(&self.sbar_a, q);
-        let sy = dot(&self.sbar_t, q);
-        let jq = self.j0 + 2.0 * dot(&self.j, q) + q_mq;
-        let s_qdd = dot(&self.s, qdd) + qdd_stq;
-        let rho_qd = dot(&self.j, qd) + qd_mq;
+        let (mut sa_q, mut st_q, mut j_q, mut s_qdd, mut j_qd) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut sa_qdd, mut st_qdd, mut sa_qd, mut st_qd) = (0.0, 0.0, 0.0, 0.0);
+        for c in 0..self.n {
+            let (sa, stt) = (self.sbar_a[c], self.sbar_t[c]);
+            sa_q += sa * q[c];
+            st_q += stt * q[c];
+            j_q += self.j[c] * q[c];
+            j_qd += self.j[c] * qd[c];
+            s_qdd += self.s[c] * qdd[c];
+            sa_qdd += sa * qdd[c];
+            st_qdd += stt * qdd[c];
+            sa_qd += sa * qd[c];
+            st_qd += stt * qd[c];
+        }
+        let sx = self.s0 + sa_q;
+        let sy = st_q;
+        let jq = self.j0 + 2.0 * j_q + q_mq;
+        let s_qdd = s_qdd + qdd_stq;
+        let rho_qd = j_qd + qd_mq;
         // Softening off: the centrifugal term −θ̇² S(q) keeps only S₀.
         let (sxs, sys) = if terms.softening {
             (sx, sy)
         } else {
             (self.s0, 0.0)
         };
-        let (sbar_qdd, sbar_qd) = (
-            [dot(&self.sbar_a, qdd), dot(&self.sbar_t, qdd)],
-            [dot(&self.sbar_a, qd), dot(&self.sbar_t, qd)],
-        );
         // F_R = m a + θ̈ Ĩ S − θ̇² S + S̄ q̈ + 2θ̇ Ĩ S̄ q̇ (Ĩ (x, y) = (−y, x)).
         out.f_r = [
-            self.mass * a[0] - dw * sy - w2 * sxs + sbar_qdd[0] - 2.0 * wc * sbar_qd[1],
-            self.mass * a[1] + dw * sx - w2 * sys + sbar_qdd[1] + 2.0 * wc * sbar_qd[0],
+            self.mass * a[0] - dw * sy - w2 * sxs + sa_qdd - 2.0 * wc * st_qd,
+            self.mass * a[1] + dw * sx - w2 * sys + st_qdd + 2.0 * wc * sa_qd,
         ];
         // F_θ = S·Ĩᵀa + J θ̈ + s·q̈ + 2θ̇ ρ·q̇ (S·Ĩᵀa = Sₓ a_y − S_y aₓ).
         out.f_theta = sx * a[1] - sy * a[0] + jq * dw + s_qdd + 2.0 * wc * rho_qd;
+        out.s = [sx, sy];
+        out.j = jq;
     }
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 #[inline]

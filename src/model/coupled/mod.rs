@@ -298,16 +298,8 @@ impl Coupled {
             scheme,
             dt,
             options,
-            fc: Forces {
-                f_r: [0.0; 2],
-                f_theta: 0.0,
-                f_q: zero(n_c),
-            },
-            fr: Forces {
-                f_r: [0.0; 2],
-                f_theta: 0.0,
-                f_q: zero(n_r),
-            },
+            fc: Forces::new(&crank.body),
+            fr: Forces::new(&rod.body),
             crank,
             rod,
             hub_at,
@@ -449,11 +441,9 @@ impl Coupled {
         }
         // The rod: T_hᵀ M_h T_h over (aₓ, a_y, ψ̈, p̈_B).
         let rb = &self.rod.body;
-        let qr = self.rod.coords(z);
         let pb = self.hub_at[3] - self.rod.offset;
-        let sx = rb.s0 + dot(&rb.sbar_a, qr);
-        let sy = dot(&rb.sbar_t, qr);
-        let jr = rb.j0 + 2.0 * dot(&rb.j, qr) + quad_mass(rb, qr);
+        let [sx, sy] = self.fr.s;
+        let jr = self.fr.j;
         let mh = [
             [rb.mass, 0.0, -sy, rb.sbar_a[pb]],
             [0.0, rb.mass, sx, rb.sbar_t[pb]],
