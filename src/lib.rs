@@ -25,6 +25,7 @@ pub mod mechanism;
 pub mod model;
 pub mod replay;
 pub mod ros;
+pub mod scene;
 pub mod section;
 pub mod sim;
 pub mod solver;

@@ -113,6 +113,14 @@ pub enum SectionError {
         /// Inner diameter, mm.
         inner_mm: f64,
     },
+    /// An area or second moment that is not finite and positive.
+    #[error("a section needs a finite, positive area and second moment (got {area} m², {second_moment} m⁴)")]
+    NotASection {
+        /// Area, m².
+        area: f64,
+        /// Second moment, m⁴.
+        second_moment: f64,
+    },
     /// The tolerance band is so wide that the thinnest tube has no wall left.
     #[error("tolerances leave no wall: the thinnest tube would be Ø{outer_mm} / Ø{inner_mm} mm")]
     NoWallLeft {
@@ -233,6 +241,35 @@ impl Tube {
     }
 }
 
+impl Tube {
+    /// The tube that has area `area` (m²) and second moment `second_moment`
+    /// (m⁴): from A = π(D² − d²)/4 and I = A(D² + d²)/16,
+    ///
+    /// ```text
+    /// D² = 8I/A + 2A/π,      d² = 8I/A − 2A/π.
+    /// ```
+    ///
+    /// A section more compact than a solid round bar (I < A²/4π, d² < 0)
+    /// is drawn as the solid bar of its area. Used to size the links'
+    /// pictures (the engine needs only A and I).
+    ///
+    /// # Errors
+    /// [`SectionError::NotASection`] unless both are finite and positive.
+    pub fn from_section(area: f64, second_moment: f64) -> Result<Self, SectionError> {
+        if !(area.is_finite() && second_moment.is_finite() && area > 0.0 && second_moment > 0.0) {
+            return Err(SectionError::NotASection {
+                area,
+                second_moment,
+            });
+        }
+        let (sum, diff) = (8.0 * second_moment / area, 2.0 * area / PI);
+        if sum <= diff {
+            return Tube::new((4.0 * area / PI).sqrt() * 1e3, 0.0);
+        }
+        Tube::new((sum + diff).sqrt() * 1e3, (sum - diff).sqrt() * 1e3)
+    }
+}
+
 /// A nominal tube and the two extreme tubes its ISO 286 tolerances admit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ToleratedTube {
@@ -334,6 +371,27 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Diameters back from A and I: Tube::new's A and I of a Ø16/Ø10 tube
+    /// give Ø16/Ø10 again (round-off only), Table 1's rod section gives the
+    /// paper's Ø16/Ø10 to its 4 printed digits, and a section more compact
+    /// than a round bar (a flat strip) is drawn as the round bar of its area.
+    #[test]
+    fn tube_from_area_and_second_moment() {
+        let t = Tube::new(16.0, 10.0).unwrap();
+        let back = Tube::from_section(t.area_m2, t.second_moment_m4).unwrap();
+        assert!((back.outer_diameter_mm - 16.0).abs() < 1e-9);
+        assert!((back.inner_diameter_mm - 10.0).abs() < 1e-9);
+        let table1 = Tube::from_section(1.225e-4, 2.726e-9).unwrap();
+        assert!((table1.outer_diameter_mm - 16.0).abs() < 16.0 * 5e-4);
+        assert!((table1.inner_diameter_mm - 10.0).abs() < 10.0 * 1e-3);
+        // A 10 × 1 mm strip bent about its weak axis: I/A² = 1/120 < 1/4π.
+        let strip = Tube::from_section(1e-5, 1e-2 * 1e-9 / 12.0).unwrap();
+        assert_eq!(strip.inner_diameter_mm, 0.0);
+        assert!((strip.area_m2 - 1e-5).abs() < 1e-17);
+        assert!(Tube::from_section(0.0, 1e-9).is_err());
+        assert!(Tube::from_section(1e-4, f64::NAN).is_err());
     }
 
     /// The paper's rod: Ø16 IT11 outside, Ø10 IT12 inside gives walls of

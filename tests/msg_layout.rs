@@ -335,6 +335,132 @@ fn mechanism_state_matches_msg_dir() {
     }
 }
 
+/// A marker with every field set away from its default, so that each
+/// field's place and width shows in the bytes.
+fn full_marker() -> Marker {
+    Marker {
+        header: header(),
+        ns: "rod".into(),
+        id: 7,
+        type_: Marker::LINE_STRIP,
+        action: Marker::ADD,
+        pose: Pose {
+            position: Point {
+                x: 0.1,
+                y: -0.2,
+                z: 0.3,
+            },
+            orientation: Quaternion::from_yaw(0.4),
+        },
+        scale: Vector3 {
+            x: 0.005,
+            y: 0.0,
+            z: 0.0,
+        },
+        color: ColorRGBA {
+            r: 0.25,
+            g: 0.5,
+            b: 0.75,
+            a: 1.0,
+        },
+        lifetime: Duration::from_seconds(-1.7),
+        frame_locked: true,
+        points: vec![
+            Point {
+                x: 1.0,
+                y: 2.0,
+                z: 3.0,
+            };
+            2
+        ],
+        colors: vec![ColorRGBA::default(); 2],
+        texture_resource: "embedded://t".into(),
+        texture: CompressedImage {
+            header: header(),
+            format: "png".into(),
+            data: vec![1, 2, 3],
+        },
+        uv_coordinates: vec![UVCoordinate { u: 0.5, v: 0.25 }],
+        text: "x1000".into(),
+        mesh_resource: "embedded://m".into(),
+        mesh_file: MeshFile {
+            filename: "m.stl".into(),
+            data: vec![9, 8, 7, 6, 5],
+        },
+        mesh_use_embedded_materials: true,
+    }
+}
+
+/// /robot_description, /tf and the markers: std_msgs/String,
+/// tf2_msgs/TFMessage (built from source by tests/setup-ros) and
+/// visualization_msgs/MarkerArray.
+#[test]
+#[ignore = "needs the ROS 2 peers that tests/run prepares (tests/setup-ros)"]
+fn visualisation_messages_match_their_definitions() {
+    let mut cache = HashMap::new();
+    check(
+        &StringMsg {
+            data: "<robot name=\"x\"/>".into(),
+        },
+        fields("std_msgs/String", &mut cache),
+    );
+    let tf = |child: &str, yaw: f64| TransformStamped {
+        header: header(),
+        child_frame_id: child.into(),
+        transform: Transform {
+            translation: Vector3 {
+                x: 0.15,
+                y: 0.0,
+                z: -1.0,
+            },
+            rotation: Quaternion::from_yaw(yaw),
+        },
+    };
+    check(
+        &TFMessage {
+            transforms: vec![tf("crank_link", 0.3), tf("rod_link", -0.1)],
+        },
+        fields("tf2_msgs/TFMessage", &mut cache),
+    );
+    check(
+        &MarkerArray {
+            markers: vec![full_marker(), Marker::default()],
+        },
+        fields("visualization_msgs/MarkerArray", &mut cache),
+    );
+    // The constants agree with the .msg file.
+    let text = std::fs::read_to_string(msg_path("visualization_msgs/Marker")).unwrap();
+    for (name, value) in [
+        ("ARROW", Marker::ARROW),
+        ("CUBE", Marker::CUBE),
+        ("SPHERE", Marker::SPHERE),
+        ("CYLINDER", Marker::CYLINDER),
+        ("LINE_STRIP", Marker::LINE_STRIP),
+        ("LINE_LIST", Marker::LINE_LIST),
+        ("CUBE_LIST", Marker::CUBE_LIST),
+        ("SPHERE_LIST", Marker::SPHERE_LIST),
+        ("POINTS", Marker::POINTS),
+        ("TEXT_VIEW_FACING", Marker::TEXT_VIEW_FACING),
+        ("MESH_RESOURCE", Marker::MESH_RESOURCE),
+        ("TRIANGLE_LIST", Marker::TRIANGLE_LIST),
+        ("ARROW_STRIP", Marker::ARROW_STRIP),
+        ("ADD", Marker::ADD),
+        ("MODIFY", Marker::MODIFY),
+        ("DELETE", Marker::DELETE),
+        ("DELETEALL", Marker::DELETEALL),
+    ] {
+        assert!(
+            text.lines()
+                .any(|l| l.trim() == format!("int32 {name}={value}")),
+            "{name}"
+        );
+    }
+    // The .msg defaults of Quaternion are what Default gives.
+    let q = std::fs::read_to_string(msg_path("geometry_msgs/Quaternion")).unwrap();
+    assert!(q.lines().any(|l| l.trim() == "float64 w 1"), "{q}");
+    assert_eq!(Quaternion::default().w, 1.0);
+}
+
 /// The RIHS01 type hash the bags carry (`topic_type_hash`,
 /// `type_description_hash`) against the one rosidl computed when the ROS 2
 /// packages were built: share/<pkg>/msg/<Type>.json of the Jazzy wheels,
@@ -350,6 +476,10 @@ fn type_hashes_equal_those_rosidl_computed() {
         "flexcrank_msgs/msg/MechanismState",
         "flexcrank_msgs/msg/NodeDeflection",
         "std_msgs/msg/Header",
+        "std_msgs/msg/String",
+        "tf2_msgs/msg/TFMessage",
+        "visualization_msgs/msg/Marker",
+        "visualization_msgs/msg/MarkerArray",
     ] {
         let (pkg, name) = ty.split_once("/msg/").unwrap();
         let path = share().join(pkg).join("msg").join(format!("{name}.json"));

@@ -13,6 +13,7 @@ mod section;
 mod simulate;
 mod table;
 mod tolerance;
+mod urdf;
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -58,6 +59,7 @@ enum Command {
     Tolerance(tolerance::Args),
     Replay(bag::ReplayArgs),
     Bag(bag::BagArgs),
+    Urdf(urdf::Args),
 }
 
 /// Parses the command line and runs the command.
@@ -80,6 +82,7 @@ pub fn run() -> ExitCode {
         Some(Command::Tolerance(a)) => tolerance::run(a),
         Some(Command::Replay(a)) => bag::replay(a),
         Some(Command::Bag(a)) => bag::run(a),
+        Some(Command::Urdf(a)) => urdf::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

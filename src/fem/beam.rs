@@ -51,6 +51,38 @@ impl BeamProps {
     }
 }
 
+/// The shape functions of eq. 5 at ξ for an element of length h: axial
+/// row N_a and transverse row N_t, over (p₁, v₁, θ₁, p₂, v₂, θ₂).
+pub fn shape(xi: f64, h: f64) -> (Vec6, Vec6) {
+    let (x2, x3) = (xi * xi, xi * xi * xi);
+    (
+        [1.0 - xi, 0.0, 0.0, xi, 0.0, 0.0],
+        [
+            0.0,
+            1.0 - 3.0 * x2 + 2.0 * x3,
+            h * (xi - 2.0 * x2 + x3),
+            0.0,
+            3.0 * x2 - 2.0 * x3,
+            h * (x3 - x2),
+        ],
+    )
+}
+
+/// The transverse shape functions' second derivatives d²N_t/ds² at ξ for
+/// an element of length h (the curvature v″ = N_t″ · δ), over the same
+/// six DOFs.
+pub fn curvature_row(xi: f64, h: f64) -> Vec6 {
+    let h2 = h * h;
+    [
+        0.0,
+        (12.0 * xi - 6.0) / h2,
+        (6.0 * xi - 4.0) / h,
+        0.0,
+        (6.0 - 12.0 * xi) / h2,
+        (6.0 * xi - 2.0) / h,
+    ]
+}
+
 /// Local (element-frame) stiffness matrix of an element of length `len`.
 pub fn local_stiffness(p: &BeamProps, len: f64) -> Mat6 {
     let ea = p.youngs_modulus * p.area / len;
@@ -208,6 +240,42 @@ mod tests {
             [0.0, 1.0, 0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 1.0, -len * s, len * c, 1.0],
         ]
+    }
+
+    /// ∫ EI N_t″ᵀ N_t″ ds with the curvature rows (3-point Gauss, exact for
+    /// the quadratic integrand) is the bending part of eq. 5's K, and the
+    /// rows are the second difference of the shape functions.
+    #[test]
+    fn curvature_rows_give_the_bending_stiffness() {
+        let (p, h) = (rod(), 0.2);
+        let k = local_stiffness(&p, h);
+        let ei = p.youngs_modulus * p.second_moment;
+        let r = (0.6f64).sqrt();
+        let gauss = [
+            (0.5 * (1.0 - r), 5.0 / 18.0),
+            (0.5, 8.0 / 18.0),
+            (0.5 * (1.0 + r), 5.0 / 18.0),
+        ];
+        for i in [1, 2, 4, 5] {
+            for j in [1, 2, 4, 5] {
+                let kij: f64 = gauss
+                    .iter()
+                    .map(|&(xi, w)| {
+                        let c = curvature_row(xi, h);
+                        w * h * ei * c[i] * c[j]
+                    })
+                    .sum();
+                assert!((kij - k[i][j]).abs() <= 1e-12 * k[1][1], "{i} {j}");
+            }
+        }
+        // Central second difference in s, step d·h: error O(d²).
+        let (xi, d) = (0.37, 1e-4);
+        let c = curvature_row(xi, h);
+        for (m, cm) in c.iter().enumerate() {
+            let n = |x: f64| shape(x, h).1[m];
+            let fd = (n(xi + d) - 2.0 * n(xi) + n(xi - d)) / (d * h).powi(2);
+            assert!((fd - cm).abs() <= 1e-5 * (1.0 + cm.abs()), "{m}");
+        }
     }
 
     #[test]

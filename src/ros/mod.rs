@@ -21,3 +21,4 @@ pub mod schemas;
 pub mod services;
 pub mod ticker;
 pub mod topics;
+pub mod urdf;

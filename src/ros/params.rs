@@ -77,6 +77,15 @@ pub struct RawNode {
     pub publish_clock: bool,
     /// Wake this long before each deadline and spin to it, µs.
     pub busy_wait_us: f64,
+    /// Publish the URDF's moving transforms on /tf.
+    pub publish_tf: bool,
+    /// Rate of the deformed-shape markers (and the Foxglove scene), Hz of
+    /// simulated time.
+    pub visual_rate: f64,
+    /// Magnification of the elastic deflections in the markers.
+    pub deflection_scale: f64,
+    /// CPUs the node's threads may run on (empty: any).
+    pub cpu_affinity: Vec<i64>,
 }
 
 impl Default for RawNode {
@@ -101,9 +110,20 @@ impl Default for RawNode {
             publish_clock: true,
             // No busy waiting: sleep to each deadline.
             busy_wait_us: 0.0,
+            // TF from the node itself; false leaves it to a robot_state_publisher.
+            publish_tf: true,
+            // 30 Hz: a display's frame rate, 1/33 of the 1 kHz ticks.
+            visual_rate: 30.0,
+            // Deflections are µm on links of 0.1 m: ×1000 makes them mm.
+            deflection_scale: 1000.0,
+            // Any CPU, as the scheduler likes.
+            cpu_affinity: Vec::new(),
         }
     }
 }
+
+/// CPU ids a CPU set can hold (glibc's CPU_SETSIZE).
+pub const CPU_IDS: i64 = 1024;
 
 /// The checked node settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -180,6 +200,37 @@ impl NodeConfig {
                 "node.busy_wait_us",
                 n.busy_wait_us,
                 "must be shorter than the control period",
+            ));
+        }
+        check(
+            "node.visual_rate",
+            n.visual_rate,
+            n.visual_rate > 0.0 && n.visual_rate <= n.publish_rate,
+            "must be positive and at most node.publish_rate (one picture per tick at most)",
+        )?;
+        check(
+            "node.deflection_scale",
+            n.deflection_scale,
+            n.deflection_scale > 0.0,
+            pos,
+        )?;
+        let cpus = &n.cpu_affinity;
+        if let Some(bad) = cpus.iter().find(|&&c| !(0..CPU_IDS).contains(&c)) {
+            return Err(invalid(
+                "node.cpu_affinity",
+                format!("{cpus:?}"),
+                &format!("CPU id {bad} is not one from 0 to {}", CPU_IDS - 1),
+            ));
+        }
+        if let Some(dup) = cpus
+            .iter()
+            .enumerate()
+            .find(|(i, c)| cpus[..*i].contains(c))
+        {
+            return Err(invalid(
+                "node.cpu_affinity",
+                format!("{cpus:?}"),
+                &format!("CPU id {} is listed twice", dup.1),
             ));
         }
         if !(1..=10_000).contains(&n.qos_depth) {
@@ -511,13 +562,24 @@ mod tests {
             ("{real_time_factor: -1.0}", "node.real_time_factor"),
             ("{qos_depth: 0}", "node.qos_depth"),
             ("{busy_wait_us: 2000.0}", "node.busy_wait_us"),
+            ("{visual_rate: 0.0}", "node.visual_rate"),
+            ("{visual_rate: 2000.0}", "node.visual_rate"),
+            ("{deflection_scale: -1.0}", "node.deflection_scale"),
+            ("{cpu_affinity: [-1]}", "node.cpu_affinity"),
+            ("{cpu_affinity: [1024]}", "node.cpu_affinity"),
+            ("{cpu_affinity: [0, 1, 0]}", "node.cpu_affinity"),
         ] {
             match with("node", value).unwrap_err() {
                 ParamsError::Invalid(e) => assert_eq!(e.key, named, "{e}"),
                 other => panic!("{value}: expected Invalid, got {other}"),
             }
         }
-        let p = with("node", "{publish_rate: 500.0, lockstep: true}").unwrap();
+        let p = with(
+            "node",
+            "{publish_rate: 500.0, lockstep: true, cpu_affinity: [1, 0]}",
+        )
+        .unwrap();
+        assert_eq!(p.node.cpu_affinity, [1, 0]);
         assert_eq!(p.node.steps_per_tick(), 200);
         assert!(p.node.lockstep);
     }
@@ -617,6 +679,14 @@ mod tests {
             get("load.crank_viscous"),
             Some(ParameterValue::Double(2e-3))
         );
-        assert_eq!(p.len(), 35);
+        assert_eq!(
+            get("node.cpu_affinity"),
+            Some(ParameterValue::IntegerArray(vec![]))
+        );
+        assert_eq!(
+            get("node.deflection_scale"),
+            Some(ParameterValue::Double(1000.0))
+        );
+        assert_eq!(p.len(), 39);
     }
 }

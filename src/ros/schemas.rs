@@ -24,6 +24,45 @@ const MECHANISM_STATE: &str = include_str!("../../msg/msg/MechanismState.msg");
 /// flexcrank_msgs/NodeDeflection, as in msg/.
 const NODE_DEFLECTION: &str = include_str!("../../msg/msg/NodeDeflection.msg");
 
+/// builtin_interfaces/Duration.
+const DURATION: &str = "int32 sec\nuint32 nanosec\n";
+/// std_msgs/String.
+const STRING: &str = "string data\n";
+/// std_msgs/ColorRGBA.
+const COLOR_RGBA: &str = "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n";
+/// geometry_msgs/Vector3 and geometry_msgs/Point (the same fields).
+const XYZ: &str = "float64 x\nfloat64 y\nfloat64 z\n";
+/// geometry_msgs/Quaternion, with its default values.
+const QUATERNION: &str = "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
+/// geometry_msgs/Pose.
+const POSE: &str = "Point position\nQuaternion orientation\n";
+/// geometry_msgs/Transform.
+const TRANSFORM: &str = "Vector3 translation\nQuaternion rotation\n";
+/// geometry_msgs/TransformStamped.
+const TRANSFORM_STAMPED: &str =
+    "std_msgs/Header header\nstring child_frame_id\nTransform transform\n";
+/// tf2_msgs/TFMessage.
+const TF_MESSAGE: &str = "geometry_msgs/TransformStamped[] transforms\n";
+/// sensor_msgs/CompressedImage.
+const COMPRESSED_IMAGE: &str = "std_msgs/Header header\nstring format\nuint8[] data\n";
+/// visualization_msgs/UVCoordinate.
+const UV_COORDINATE: &str = "float32 u\nfloat32 v\n";
+/// visualization_msgs/MeshFile.
+const MESH_FILE: &str = "string filename\nuint8[] data\n";
+/// visualization_msgs/Marker (Jazzy), its constants, then its fields.
+const MARKER: &str = "int32 ARROW=0\nint32 CUBE=1\nint32 SPHERE=2\nint32 CYLINDER=3\n\
+int32 LINE_STRIP=4\nint32 LINE_LIST=5\nint32 CUBE_LIST=6\nint32 SPHERE_LIST=7\nint32 POINTS=8\n\
+int32 TEXT_VIEW_FACING=9\nint32 MESH_RESOURCE=10\nint32 TRIANGLE_LIST=11\nint32 ARROW_STRIP=12\n\
+int32 ADD=0\nint32 MODIFY=0\nint32 DELETE=2\nint32 DELETEALL=3\n\
+std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\n\
+geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\n\
+builtin_interfaces/Duration lifetime\nbool frame_locked\ngeometry_msgs/Point[] points\n\
+std_msgs/ColorRGBA[] colors\nstring texture_resource\nsensor_msgs/CompressedImage texture\n\
+UVCoordinate[] uv_coordinates\nstring text\nstring mesh_resource\nMeshFile mesh_file\n\
+bool mesh_use_embedded_materials\n";
+/// visualization_msgs/MarkerArray.
+const MARKER_ARRAY: &str = "Marker[] markers\n";
+
 fn own(name: &str) -> Option<(&'static str, &'static [&'static str])> {
     Some(match name {
         "builtin_interfaces/msg/Time" => (TIME, &[]),
@@ -47,6 +86,42 @@ fn own(name: &str) -> Option<(&'static str, &'static [&'static str])> {
             &["std_msgs/msg/Header", "flexcrank_msgs/msg/NodeDeflection"],
         ),
         "flexcrank_msgs/msg/NodeDeflection" => (NODE_DEFLECTION, &[]),
+        "builtin_interfaces/msg/Duration" => (DURATION, &[]),
+        "std_msgs/msg/String" => (STRING, &[]),
+        "std_msgs/msg/ColorRGBA" => (COLOR_RGBA, &[]),
+        "geometry_msgs/msg/Vector3" | "geometry_msgs/msg/Point" => (XYZ, &[]),
+        "geometry_msgs/msg/Quaternion" => (QUATERNION, &[]),
+        "geometry_msgs/msg/Pose" => (
+            POSE,
+            &["geometry_msgs/msg/Point", "geometry_msgs/msg/Quaternion"],
+        ),
+        "geometry_msgs/msg/Transform" => (
+            TRANSFORM,
+            &["geometry_msgs/msg/Vector3", "geometry_msgs/msg/Quaternion"],
+        ),
+        "geometry_msgs/msg/TransformStamped" => (
+            TRANSFORM_STAMPED,
+            &["std_msgs/msg/Header", "geometry_msgs/msg/Transform"],
+        ),
+        "tf2_msgs/msg/TFMessage" => (TF_MESSAGE, &["geometry_msgs/msg/TransformStamped"]),
+        "sensor_msgs/msg/CompressedImage" => (COMPRESSED_IMAGE, &["std_msgs/msg/Header"]),
+        "visualization_msgs/msg/UVCoordinate" => (UV_COORDINATE, &[]),
+        "visualization_msgs/msg/MeshFile" => (MESH_FILE, &[]),
+        "visualization_msgs/msg/Marker" => (
+            MARKER,
+            &[
+                "std_msgs/msg/Header",
+                "geometry_msgs/msg/Pose",
+                "geometry_msgs/msg/Vector3",
+                "std_msgs/msg/ColorRGBA",
+                "builtin_interfaces/msg/Duration",
+                "geometry_msgs/msg/Point",
+                "sensor_msgs/msg/CompressedImage",
+                "visualization_msgs/msg/UVCoordinate",
+                "visualization_msgs/msg/MeshFile",
+            ],
+        ),
+        "visualization_msgs/msg/MarkerArray" => (MARKER_ARRAY, &["visualization_msgs/msg/Marker"]),
         _ => return None,
     })
 }

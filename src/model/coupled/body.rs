@@ -31,7 +31,7 @@
 // Small dense kernels index several arrays with the same offsets.
 #![allow(clippy::needless_range_loop)]
 
-use crate::fem::beam::{local_mass, local_stiffness, mul_decoupled, BeamProps, Mat6, Vec6};
+use crate::fem::beam::{local_mass, local_stiffness, mul_decoupled, shape, BeamProps, Mat6, Vec6};
 
 /// Which coupling terms the equations keep: all, for the model; switching
 /// one off shows what it does (studies and tests).
@@ -66,23 +66,6 @@ const GAUSS: [(f64, f64); 5] = [
     (0.769_234_655_052_842, 0.239_314_335_249_683),
     (0.953_089_922_969_332, 0.118_463_442_528_095),
 ];
-
-/// The shape functions of eq. 5 at ξ for an element of length h: axial
-/// row N_a and transverse row N_t, over (p₁, v₁, θ₁, p₂, v₂, θ₂).
-pub fn shape(xi: f64, h: f64) -> (Vec6, Vec6) {
-    let (x2, x3) = (xi * xi, xi * xi * xi);
-    (
-        [1.0 - xi, 0.0, 0.0, xi, 0.0, 0.0],
-        [
-            0.0,
-            1.0 - 3.0 * x2 + 2.0 * x3,
-            h * (xi - 2.0 * x2 + x3),
-            0.0,
-            3.0 * x2 - 2.0 * x3,
-            h * (x3 - x2),
-        ],
-    )
-}
 
 /// Element DOFs 1, 2, 4, 5: the bending ones.
 const BEND: [usize; 4] = [1, 2, 4, 5];

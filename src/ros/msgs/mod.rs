@@ -7,8 +7,12 @@
 
 mod cdr;
 mod flexcrank;
+mod geometry;
 mod std;
+mod viz;
 
 pub use self::cdr::{decode, encode, CdrError, CDR_LE_HEADER};
 pub use self::flexcrank::*;
+pub use self::geometry::*;
 pub use self::std::*;
+pub use self::viz::*;

@@ -1,5 +1,5 @@
-//! ROS 2 Jazzy's builtin_interfaces, std_msgs, sensor_msgs, rosgraph_msgs,
-//! diagnostic_msgs and std_srvs types the node speaks (ros2-client provides
+//! ROS 2 Jazzy's builtin_interfaces, std_msgs, sensor_msgs (JointState),
+//! rosgraph_msgs, diagnostic_msgs and std_srvs types the node speaks (ros2-client provides
 //! none of them).
 
 use ros2_client::Message;
@@ -34,6 +34,33 @@ impl Time {
     }
 }
 
+/// builtin_interfaces/msg/Duration: a signed span of ROS time, laid out
+/// like Time (`-1.7 s` is `{sec: -2, nanosec: 300_000_000}`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Duration {
+    /// Seconds (may be negative).
+    pub sec: i32,
+    /// Nanoseconds to add to `sec`, 0..1e9.
+    pub nanosec: u32,
+}
+
+impl Duration {
+    /// From seconds (saturates at the i32 range of `sec`).
+    pub fn from_seconds(t: f64) -> Self {
+        let total = (t * 1e9).round() as i128;
+        let sec = total
+            .div_euclid(1_000_000_000)
+            .clamp(i32::MIN as i128, i32::MAX as i128) as i32;
+        let nanosec = total.rem_euclid(1_000_000_000) as u32;
+        Duration { sec, nanosec }
+    }
+
+    /// As seconds.
+    pub fn seconds(&self) -> f64 {
+        f64::from(self.sec) + f64::from(self.nanosec) * 1e-9
+    }
+}
+
 /// std_msgs/msg/Header.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Header {
@@ -50,6 +77,29 @@ pub struct Float64 {
     pub data: f64,
 }
 impl Message for Float64 {}
+
+/// std_msgs/msg/String (deprecated upstream but still what
+/// /robot_description carries). Named `StringMsg` so that it does not
+/// shadow `std::string::String`.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct StringMsg {
+    /// The text.
+    pub data: String,
+}
+impl Message for StringMsg {}
+
+/// std_msgs/msg/ColorRGBA.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ColorRGBA {
+    /// Red, 0..1.
+    pub r: f32,
+    /// Green, 0..1.
+    pub g: f32,
+    /// Blue, 0..1.
+    pub b: f32,
+    /// Alpha (opacity), 0..1.
+    pub a: f32,
+}
 
 /// sensor_msgs/msg/JointState.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
