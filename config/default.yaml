@@ -53,3 +53,7 @@ flexcrank:
       qos_depth: 10             # reliable keep-last depth of the publishers
       publish_clock: true       # rosgraph_msgs/Clock on /clock
       busy_wait_us: 0.0         # wake this early and spin to each deadline (CPU for accuracy)
+      publish_tf: true          # /tf of the URDF's joints; false: leave it to robot_state_publisher
+      visual_rate: 30.0         # Hz of simulated time, deformed-shape markers
+      deflection_scale: 1000.0  # markers magnify the elastic deflections (um -> mm)
+      cpu_affinity: []          # CPUs for all the node's threads; empty: any (see config/hil.yaml)

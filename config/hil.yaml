@@ -46,3 +46,8 @@ flexcrank:
       qos_depth: 10
       publish_clock: true
       busy_wait_us: 0.0         # see config/default.yaml
+      publish_tf: true          # /tf of the URDF's joints; false: leave it to robot_state_publisher
+      visual_rate: 30.0         # Hz of simulated time, deformed-shape markers
+      deflection_scale: 1000.0  # markers magnify the elastic deflections (um -> mm)
+      cpu_affinity: [1]         # all the node's threads on CPU 1 (ros2_control's cpu_affinity);
+                                #   keep the controller on the other CPUs

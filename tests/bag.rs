@@ -78,11 +78,21 @@ fn simulate_bag_reads_back_in_both_readers_and_replays_identically() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(bag.join("metadata.yaml").exists() && bag.join("run_0.mcap").exists());
     let r = read_with_python(&bag);
-    for topic in ["/joint_states", "/mechanism_state", "/clock"] {
-        assert_eq!(r["rosbags"]["counts"][topic], 200, "{topic}: {r}");
-        assert_eq!(r["rosbags"]["metadata_counts"][topic], 200);
-        assert_eq!(r["mcap"]["counts"][topic], 200);
+    // Every tick's topics 200 times; the markers at 30 Hz of simulated
+    // time, t = 0.001 .. 0.2 s: pictures k = 0 .. 6; the URDF once.
+    for (topic, n) in [
+        ("/joint_states", 200),
+        ("/mechanism_state", 200),
+        ("/clock", 200),
+        ("/tf", 200),
+        ("/visualization_marker_array", 7),
+        ("/robot_description", 1),
+    ] {
+        assert_eq!(r["rosbags"]["counts"][topic], n, "{topic}: {r}");
+        assert_eq!(r["rosbags"]["metadata_counts"][topic], n);
+        assert_eq!(r["mcap"]["counts"][topic], n);
     }
+    assert!(r["rosbags"]["counts"]["/diagnostics"].is_null());
     assert_eq!(
         r["rosbags"]["types"]["/mechanism_state"],
         "flexcrank_msgs/msg/MechanismState"
@@ -95,7 +105,14 @@ fn simulate_bag_reads_back_in_both_readers_and_replays_identically() {
         ("/mechanism_state", "flexcrank_msgs/msg/MechanismState"),
         ("/joint_states", "sensor_msgs/msg/JointState"),
         ("/clock", "rosgraph_msgs/msg/Clock"),
+        ("/tf", "tf2_msgs/msg/TFMessage"),
+        (
+            "/visualization_marker_array",
+            "visualization_msgs/msg/MarkerArray",
+        ),
+        ("/robot_description", "std_msgs/msg/String"),
     ] {
+        assert_eq!(r["rosbags"]["types"][topic], ty, "{topic}");
         let hash = flexcrank::ros::schemas::type_hash(ty).unwrap();
         assert_eq!(r["mcap"]["type_hashes"][topic], hash.as_str(), "{topic}");
         assert!(
@@ -135,6 +152,30 @@ fn simulate_bag_reads_back_in_both_readers_and_replays_identically() {
         js["position"][0].as_f64().unwrap().to_bits(),
         phi[200].to_bits()
     );
+    // /tf, decoded from the bag's own definitions: the crank frame turned
+    // by φ of the same tick; the markers, the deformed links in their frames.
+    let tf = &r["rosbags"]["samples"]["/tf"][2]["transforms"];
+    assert_eq!(tf[0]["header"]["frame_id"], "base_link");
+    assert_eq!(tf[0]["child_frame_id"], "crank_link");
+    let q = &tf[0]["transform"]["rotation"];
+    let yaw = 2.0 * q["z"].as_f64().unwrap().atan2(q["w"].as_f64().unwrap());
+    let d = yaw - phi[200];
+    assert!((d - std::f64::consts::TAU * (d / std::f64::consts::TAU).round()).abs() < 1e-14);
+    let markers = &r["rosbags"]["samples"]["/visualization_marker_array"][2]["markers"];
+    let rod = markers
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["ns"] == "rod")
+        .unwrap();
+    assert_eq!(rod["header"]["frame_id"], "rod_link");
+    assert_eq!(rod["type"], 4, "LINE_STRIP");
+    assert_eq!(rod["frame_locked"], true);
+    assert_eq!(rod["points"].as_array().unwrap().len(), 2 * 8 + 1);
+    let urdf = r["rosbags"]["samples"]["/robot_description"][0]["data"]
+        .as_str()
+        .unwrap();
+    assert!(urdf.contains("<robot name=\"flexcrank\">"), "{urdf}");
     let last = &r["mcap"]["last_mechanism_state"];
     assert_eq!(
         last["crank_angle"].as_f64().unwrap().to_bits(),
@@ -221,6 +262,11 @@ async fn node_recording_matches_what_was_sent_and_replays() {
         "commands recorded"
     );
     assert!(r["rosbags"]["counts"]["/diagnostics"].as_u64().unwrap() >= 1);
+    // The visual topics: the URDF once, /tf with every state, markers.
+    let count = |t: &str| r["rosbags"]["counts"][t].as_u64().unwrap_or(0);
+    assert_eq!(count("/robot_description"), 1);
+    assert_eq!(count("/tf"), count("/mechanism_state"));
+    assert!(count("/visualization_marker_array") > 0);
     // What the controller received is what the bag holds.
     let mut matched = 0;
     for data in bag_messages(&bag, "/mechanism_state") {

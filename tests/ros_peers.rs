@@ -162,10 +162,46 @@ fn rclpy_sees_topics_services_and_parameters() {
 #[test]
 #[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 fn pi_controller_holds_the_speed_through_dds() {
+    pi_loop(32, "torque_command");
+}
+
+/// The same loop as ros2_control runs it through
+/// topic_based_ros2_control's TopicBasedSystem: the peer publishes on
+/// joint_commands exactly as TopicBasedSystem does (reliable, keep-last 1,
+/// every joint named, one effort: crank_joint's) and reads joint_states
+/// with its SensorDataQoS (best effort, which our reliable writer
+/// matches). Three malformed commands before the loop (no crank_joint,
+/// two efforts for three names, a NaN) must each be refused, counted in
+/// /diagnostics and logged, and change nothing.
+#[test]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
+fn ros2_control_topic_based_system_drives_the_crank() {
+    let (out, err) = pi_loop(33, "joint_commands");
+    let seen = out["refused_seen"].as_array().unwrap();
+    assert_eq!(seen.last().and_then(|v| v.as_u64()), Some(3), "{out}");
+    assert_eq!(out["last_diag"]["joint_commands_refused"], "3", "{out}");
+    let received: u64 = out["last_diag"]["joint_commands_received"]
+        .as_str()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        received > 5000,
+        "the loop ran on joint_commands: {received}"
+    );
+    assert!(
+        err.contains("refused a joint_commands message"),
+        "the refusal is logged:\n{err}"
+    );
+}
+
+/// The PI loop of tests/peers/pi_speed.py through `topic`; returns the
+/// peer's report and the node's stderr.
+fn pi_loop(domain: u16, topic: &str) -> (serde_json::Value, String) {
     let _slot = realtime_slot();
     let cfg = repo().join("config/hil.yaml");
     let mut node = start_node(
-        32,
+        domain,
         &[
             "node",
             "--config",
@@ -175,9 +211,15 @@ fn pi_controller_holds_the_speed_through_dds() {
             "node.lockstep:=true",
         ],
     );
-    let out = run_peer(32, "pi_speed.py", &["5.0", "7.0"], Duration::from_secs(180));
+    let out = run_peer(
+        domain,
+        "pi_speed.py",
+        &["5.0", "7.0", topic],
+        Duration::from_secs(180),
+    );
     let (code, _) = node.stop(libc::SIGINT, STOP_LIMIT);
-    assert_eq!(code, Some(0), "{}", node.stderr());
+    let err = node.stderr();
+    assert_eq!(code, Some(0), "{err}");
     assert!(out["completed"].as_bool().unwrap(), "{out}");
     let (lo, hi) = (f(&out["last_speeds_min"]), f(&out["last_speeds_max"]));
     assert!(
@@ -238,6 +280,7 @@ fn pi_controller_holds_the_speed_through_dds() {
         err < 0.05 * scale,
         "smoothed midspan deflection differs from beam theory by {err:.3e} m (peak {scale:.3e} m)"
     );
+    (out, node.stderr())
 }
 
 /// Mean of `x` over the trailing window `[t_i - w, t_i]` at each sample

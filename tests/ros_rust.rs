@@ -379,6 +379,46 @@ async fn namespace_node_name_and_remapping() {
     assert_eq!(code, Some(0));
 }
 
+/// node.cpu_affinity pins every thread of the process (the tick thread,
+/// tokio's, RustDDS's), read back from /proc/PID/task/*/status once the
+/// node runs (its first /diagnostics report: every thread exists by then).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
+async fn cpu_affinity_pins_every_thread() {
+    let cpu = *flexcrank::ros::pacer::allowed_cpus().last().unwrap();
+    let set = format!("node.cpu_affinity:=[{cpu}]");
+    let mut node = start_node(45, &["node", "--ros-args", "-p", &set]);
+    let mut peer = RustPeer::new(45, "affinity_peer");
+    let diag = peer.diagnostics();
+    let d = next_where(&diag, Duration::from_secs(20), |_| true).await;
+    assert!(d.is_some(), "a diagnostics report: {}", node.stderr());
+    let mut threads = Vec::new();
+    for t in std::fs::read_dir(format!("/proc/{}/task", node.pid())).unwrap() {
+        let status = std::fs::read_to_string(t.unwrap().path().join("status")).unwrap();
+        let field = |k: &str| {
+            status
+                .lines()
+                .find_map(|l| l.strip_prefix(k))
+                .unwrap()
+                .trim()
+                .to_string()
+        };
+        threads.push((field("Name:"), field("Cpus_allowed_list:")));
+    }
+    peer.close().await;
+    let (code, _) = stop_in_async(&mut node, libc::SIGINT);
+    assert_eq!(code, Some(0), "{}", node.stderr());
+    assert!(threads.len() >= 4, "{threads:?}");
+    assert!(
+        threads.iter().any(|(n, _)| n == "flexcrank-tick"),
+        "{threads:?}"
+    );
+    for (name, cpus) in &threads {
+        assert_eq!(cpus, &cpu.to_string(), "thread {name}: {threads:?}");
+    }
+    assert!(node.stderr().contains(&format!("pinned to CPUs [{cpu}]")));
+}
+
 /// Bad ROS arguments and environment are refused before any DDS traffic,
 /// with exit code 2 and the argument named.
 #[test]
@@ -408,6 +448,17 @@ fn bad_ros_arguments_and_environment_exit_2() {
             "/nonexistent.yaml",
         ),
         (vec![], Some(("ROS_DOMAIN_ID", "999")), "ROS_DOMAIN_ID"),
+        (
+            vec!["node", "--ros-args", "-p", "node.cpu_affinity:=[4096]"],
+            None,
+            "node.cpu_affinity",
+        ),
+        // A CPU id a set can hold but this machine does not offer.
+        (
+            vec!["node", "--ros-args", "-p", "node.cpu_affinity:=[1000]"],
+            None,
+            "CPU 1000 is not available",
+        ),
     ] {
         let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_flexcrank"));
         c.args(&args);

@@ -110,6 +110,7 @@ fn exit_code(e: &anyhow::Error) -> u8 {
                 || c.is::<flexcrank::ros::args::ArgsError>()
                 || c.is::<flexcrank::model::InvalidConfig>()
                 || c.is::<flexcrank::section::SectionError>()
+                || c.is::<flexcrank::ros::pacer::AffinityError>()
                 || c.downcast_ref::<BagError>().is_some_and(|b| {
                     // An existing bag, a directory that cannot be made, a
                     // damaged file: the user picks another.

@@ -9,7 +9,8 @@ use flexcrank::ros::convert::{joint_state, mechanism_state, StateContext};
 use flexcrank::ros::msgs::{encode, Clock, Time};
 use flexcrank::ros::params::Params;
 use flexcrank::ros::ticker::Status;
-use flexcrank::ros::topics::{Topic, TOPICS};
+use flexcrank::ros::topics::{Cadence, Topic, TOPICS};
+use flexcrank::ros::visuals::{robot_description, Visuals};
 use flexcrank::{Simulator, State};
 
 use super::output::{CsvOut, Progress};
@@ -37,8 +38,10 @@ pub struct Args {
     /// Time between CSV rows, s; a multiple of the solver's dt. 0 writes every step.
     #[arg(long, value_name = "SECONDS", default_value_t = 1e-3)]
     sample_interval: f64,
-    /// Also write a rosbag2 bag (MCAP) of what the node would publish, at
-    /// every control tick (node.publish_rate); log times are simulation time.
+    /// Also write a rosbag2 bag (MCAP) of what the node would publish:
+    /// /robot_description, then at every control tick (node.publish_rate)
+    /// joint_states, mechanism_state, /clock and /tf, and the markers at
+    /// node.visual_rate; log times are simulation time.
     #[arg(long, value_name = "DIR")]
     bag: Option<PathBuf>,
     /// Replace an existing bag in --bag.
@@ -49,14 +52,17 @@ pub struct Args {
     no_compression: bool,
 }
 
-/// What `simulate --bag` records: the node's per-tick topics under their
-/// default names, at every control tick, with simulation time as log time.
+/// What `simulate --bag` records: the node's outgoing topics under their
+/// default names (/robot_description once, the per-tick topics at every
+/// control tick, the markers at node.visual_rate), with simulation time as
+/// log time; /diagnostics, the node's own wall-time report, is left out.
 struct SimBag {
     w: BagWriter,
     every: u64,
     /// (table topic, bag index), in the order they are written each tick.
     topics: Vec<(Topic, usize)>,
     cx: StateContext,
+    visuals: Visuals,
 }
 
 impl SimBag {
@@ -65,9 +71,18 @@ impl SimBag {
         let mut w = BagWriter::create(dir, a.overwrite, !a.no_compression, &params.to_yaml())?;
         let names = Names::new("flexcrank", &RosArgs::default());
         let mut topics = Vec::new();
-        for spec in TOPICS.iter().filter(|s| s.per_tick) {
+        for spec in TOPICS
+            .iter()
+            .filter(|s| s.cadence != Cadence::Events && s.enabled(&params.node))
+        {
             let index = w.add_topic(spec.bag_topic(&spec.resolve(&names), params.node.depth()))?;
             topics.push((spec.topic, index));
+        }
+        for &(topic, index) in &topics {
+            if topic == Topic::RobotDescription {
+                let d = robot_description(params, &names);
+                w.write(index, 0, 0, &encode(&d)?)?;
+            }
         }
         Ok(Some(SimBag {
             w,
@@ -78,12 +93,14 @@ impl SimBag {
                 nodes: sim.node_info().to_vec(),
                 source: params.model.torque.source,
             },
+            visuals: Visuals::new(params, sim.node_info()),
         }))
     }
 
     fn tick(&mut self, st: &State) -> anyhow::Result<()> {
         let stamp = Time::from_seconds(st.time);
         let t = stamp.nanos() as u64;
+        let picture = self.visuals.due(st);
         for &(topic, index) in &self.topics {
             let data = match topic {
                 Topic::JointStates => encode(&joint_state(st, stamp))?,
@@ -91,7 +108,9 @@ impl SimBag {
                     encode(&mechanism_state(st, Status::Running, "", stamp, &self.cx))?
                 }
                 Topic::Clock => encode(&Clock { clock: stamp })?,
-                other => unreachable!("{other:?} is not a per-tick topic"),
+                Topic::Tf => encode(&self.visuals.tf(st, stamp))?,
+                Topic::Markers if picture => encode(&self.visuals.markers(st, stamp))?,
+                _ => continue,
             };
             self.w.write(index, t, t, &data)?;
         }

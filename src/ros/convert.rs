@@ -24,6 +24,87 @@ pub fn joint_state(st: &State, stamp: Time) -> JointState {
     }
 }
 
+/// Why a joint_commands message was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum JointCommandError {
+    /// `name` does not list crank_joint (or lists it twice).
+    #[error("`name` must list crank_joint once (got {0:?})")]
+    NoCrank(Vec<String>),
+    /// An array does not fit `name`.
+    #[error("`{array}` has {len} entries for {names} names (effort must have one per name, or exactly one: crank_joint's, as TopicBasedSystem sends it)")]
+    Lengths {
+        /// Which array.
+        array: &'static str,
+        /// Its length.
+        len: usize,
+        /// How many names.
+        names: usize,
+    },
+    /// A value is NaN or infinite.
+    #[error("`{array}[{index}]` is {value}")]
+    NotFinite {
+        /// Which array.
+        array: &'static str,
+        /// Where.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+}
+
+/// The torque command in a joint_commands message, in N·m.
+///
+/// topic_based_ros2_control's TopicBasedSystem lists every joint in
+/// `name` but fills `effort` only for the joints with an effort command
+/// interface, in joint order; in our URDF that is crank_joint alone, so
+/// its `effort` has one entry. A message with one effort per name (as
+/// other JointState publishers send) is read by position. Anything else
+/// is refused: no crank_joint, arrays longer than `name` (or an effort
+/// array that is neither), a NaN or infinity anywhere.
+///
+/// # Errors
+/// [`JointCommandError`] saying what is wrong.
+pub fn crank_effort(m: &JointState) -> Result<f64, JointCommandError> {
+    let n = m.name.len();
+    let mut crank = m
+        .name
+        .iter()
+        .enumerate()
+        .filter(|(_, j)| *j == JOINT_NAMES[0]);
+    let (Some((i, _)), None) = (crank.next(), crank.next()) else {
+        return Err(JointCommandError::NoCrank(m.name.clone()));
+    };
+    for (array, v) in [
+        ("position", &m.position),
+        ("velocity", &m.velocity),
+        ("effort", &m.effort),
+    ] {
+        if v.len() > n {
+            return Err(JointCommandError::Lengths {
+                array,
+                len: v.len(),
+                names: n,
+            });
+        }
+        if let Some((index, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(JointCommandError::NotFinite {
+                array,
+                index,
+                value,
+            });
+        }
+    }
+    match m.effort.len() {
+        len if len == n => Ok(m.effort[i]),
+        1 => Ok(m.effort[0]),
+        len => Err(JointCommandError::Lengths {
+            array: "effort",
+            len,
+            names: n,
+        }),
+    }
+}
+
 /// The message's code for a torque source.
 pub fn source_code(s: TorqueSource) -> u8 {
     match s {
@@ -101,5 +182,82 @@ pub fn mechanism_state(
             Status::Tripped => MechanismState::STATUS_TRIPPED,
         },
         status_message: message.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(names: &[&str], position: Vec<f64>, effort: Vec<f64>) -> JointState {
+        JointState {
+            name: names.iter().map(|n| n.to_string()).collect(),
+            position,
+            effort,
+            ..JointState::default()
+        }
+    }
+
+    /// What TopicBasedSystem sends for our URDF (all names, one effort),
+    /// what a full-width publisher sends, and each refusal.
+    #[test]
+    fn joint_commands_read_the_crank_effort_or_say_why_not() {
+        let all = JOINT_NAMES;
+        assert_eq!(crank_effort(&cmd(&all, vec![], vec![0.25])), Ok(0.25));
+        assert_eq!(
+            crank_effort(&cmd(&["rod_joint", "crank_joint"], vec![], vec![1.0, -0.5])),
+            Ok(-0.5)
+        );
+        assert_eq!(
+            crank_effort(&cmd(&["crank_joint"], vec![], vec![2.0])),
+            Ok(2.0)
+        );
+        assert!(matches!(
+            crank_effort(&cmd(&["rod_joint"], vec![], vec![1.0])),
+            Err(JointCommandError::NoCrank(_))
+        ));
+        assert!(matches!(
+            crank_effort(&cmd(&["crank_joint", "crank_joint"], vec![], vec![1.0])),
+            Err(JointCommandError::NoCrank(_))
+        ));
+        assert!(matches!(
+            crank_effort(&cmd(&all, vec![], vec![])),
+            Err(JointCommandError::Lengths {
+                array: "effort",
+                len: 0,
+                ..
+            })
+        ));
+        assert!(matches!(
+            crank_effort(&cmd(&all, vec![], vec![1.0, 2.0])),
+            Err(JointCommandError::Lengths {
+                array: "effort",
+                len: 2,
+                ..
+            })
+        ));
+        assert!(matches!(
+            crank_effort(&cmd(&["crank_joint"], vec![0.0, 1.0], vec![1.0])),
+            Err(JointCommandError::Lengths {
+                array: "position",
+                ..
+            })
+        ));
+        assert!(matches!(
+            crank_effort(&cmd(&all, vec![], vec![f64::NAN])),
+            Err(JointCommandError::NotFinite {
+                array: "effort",
+                ..
+            })
+        ));
+        assert!(matches!(
+            crank_effort(&cmd(&all, vec![f64::INFINITY], vec![1.0])),
+            Err(JointCommandError::NotFinite {
+                array: "position",
+                ..
+            })
+        ));
+        let e = crank_effort(&cmd(&all, vec![], vec![1.0, 2.0])).unwrap_err();
+        assert!(e.to_string().contains("effort"), "{e}");
     }
 }

@@ -99,6 +99,14 @@ pub fn diagnostics(
                 kv("commands_rejected", c.rejected.load(Ordering::Relaxed)),
                 kv("commands_saturated", c.saturated.load(Ordering::Relaxed)),
                 kv("commands_dropped", c.dropped.load(Ordering::Relaxed)),
+                kv(
+                    "joint_commands_received",
+                    c.joint_received.load(Ordering::Relaxed),
+                ),
+                kv(
+                    "joint_commands_refused",
+                    c.joint_refused.load(Ordering::Relaxed),
+                ),
                 kv("outputs_dropped", d.dropped_outputs),
                 kv("watchdog", watchdog),
                 kv("sim_time_s", format!("{:.6}", d.sim_time)),

@@ -22,3 +22,4 @@ pub mod services;
 pub mod ticker;
 pub mod topics;
 pub mod urdf;
+pub mod visuals;

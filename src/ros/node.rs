@@ -15,14 +15,16 @@ use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceTypeName};
 
 use super::args::Names;
-use super::convert::{joint_state, mechanism_state, StateContext};
+use super::convert::{crank_effort, joint_state, mechanism_state, StateContext};
 use super::diagnostics::diagnostics;
 use super::msgs::*;
+use super::pacer::{pin_to, AffinityError};
 use super::params::Params;
 use super::recorder::{wall_ns, RecordSettings, Recorder};
 use super::services::{ask, serve};
 use super::ticker::{self, Commands, Control, Diag, Output, TickerIo};
 use super::topics::{Direction, Topic, TOPICS};
+use super::visuals::{robot_description, Visuals};
 use crate::model::StartError;
 use crate::sim::Simulator;
 
@@ -71,6 +73,9 @@ pub enum NodeError {
     /// The bag cannot be recorded.
     #[error("cannot record")]
     Record(#[from] crate::bag::BagError),
+    /// node.cpu_affinity cannot be applied.
+    #[error("cannot pin the node to its CPUs")]
+    Affinity(#[from] AffinityError),
 }
 
 fn create<T, E: std::error::Error + Send + Sync + 'static>(
@@ -108,6 +113,19 @@ pub fn make_context(domain_id: u16, localhost_only: bool) -> Result<Context, Nod
 /// # Errors
 /// [`NodeError`] if the simulator or an endpoint cannot be created.
 pub fn run(settings: NodeSettings) -> Result<(), NodeError> {
+    // Pinned before any thread starts: tokio's, RustDDS's and the tick
+    // thread inherit it.
+    let cpus: Vec<usize> = settings
+        .params
+        .node
+        .cpu_affinity
+        .iter()
+        .map(|&c| c as usize)
+        .collect();
+    if !cpus.is_empty() {
+        pin_to(&cpus)?;
+        log::info!("all threads pinned to CPUs {cpus:?} (node.cpu_affinity)");
+    }
     // The simulator first: a model that cannot start fails before any DDS traffic.
     let sim = Simulator::new(&settings.params.model)?;
     let rt = create(
@@ -178,6 +196,10 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         "subscription torque_command",
         node.create_subscription::<Float64>(&topics[&Topic::TorqueCommand], None),
     )?;
+    let sub_joint = create(
+        "subscription joint_commands",
+        node.create_subscription::<JointState>(&topics[&Topic::JointCommands], None),
+    )?;
     let ends = Endpoints {
         topics: &topics,
         resolved: &resolved,
@@ -190,6 +212,13 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         None
     };
     let pub_diag = ends.publisher::<DiagnosticArray>(&mut node, Topic::Diagnostics)?;
+    let pub_desc = ends.publisher::<StringMsg>(&mut node, Topic::RobotDescription)?;
+    let pub_tf = if nc.publish_tf {
+        Some(ends.publisher::<TFMessage>(&mut node, Topic::Tf)?)
+    } else {
+        None
+    };
+    let pub_markers = ends.publisher::<MarkerArray>(&mut node, Topic::Markers)?;
     let (reset_name, pause_name) = (names.resolve("~/reset"), names.resolve("~/pause"));
     let srv_reset = server::<TriggerRequest, TriggerResponse>(&mut node, &reset_name, "Trigger")?;
     let srv_pause = server::<SetBoolRequest, SetBoolResponse>(&mut node, &pause_name, "SetBool")?;
@@ -216,7 +245,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     let describe = |dir: Direction| {
         TOPICS
             .iter()
-            .filter(|s| s.direction == dir && (s.topic != Topic::Clock || nc.publish_clock))
+            .filter(|s| s.direction == dir && s.enabled(&nc))
             .map(|s| {
                 format!(
                     "{} ({}/{}, {}{})",
@@ -261,6 +290,17 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         }
     };
 
+    // The URDF, once: transient local keeps it for late joiners.
+    let description = robot_description(&params, &names);
+    if let Some(r) = &recorder {
+        let now = wall_ns();
+        r.record(Topic::RobotDescription.index(), now, now, &description);
+    }
+    if let Err(e) = pub_desc.publish(description) {
+        log::warn!("cannot publish the robot description: {e:?}");
+    }
+    let mut visuals = Visuals::new(&params, sim.node_info());
+
     let cx = StateContext {
         dof_names: sim.dof_names().to_vec(),
         nodes: sim.node_info().to_vec(),
@@ -285,46 +325,57 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
             .spawn(move || ticker::run(sim, ticker_nc, io)),
     )?;
 
-    // Commands in.
-    let (max_torque, lockstep) = (nc.max_torque, nc.lockstep);
-    let cmd_counts = Arc::clone(&commands);
-    let cmd_rec = recorder.clone();
+    // Commands in: torque_command and joint_commands feed one path.
+    let path = CommandPath {
+        counts: Arc::clone(&commands),
+        lockstep: nc.lockstep.then_some(lock_tx),
+        max_torque: nc.max_torque,
+        last_warn: Mutex::new(None),
+    };
+    let path = Arc::new(path);
+    let (cmd_path, cmd_rec) = (Arc::clone(&path), recorder.clone());
     let cmd_task = async move {
         let stream = sub_cmd.async_stream();
+        futures::pin_mut!(stream);
+        while let Some(r) = stream.next().await {
+            let Ok((msg, info)) = r else { continue };
+            record_input(
+                &cmd_rec,
+                Topic::TorqueCommand,
+                info.source_timestamp(),
+                &msg,
+            );
+            cmd_path.offer(msg.data, "torque_command");
+        }
+    };
+    let (joint_path, joint_rec) = (Arc::clone(&path), recorder.clone());
+    let joint_task = async move {
+        let stream = sub_joint.async_stream();
         futures::pin_mut!(stream);
         let mut last_warn: Option<Instant> = None;
         while let Some(r) = stream.next().await {
             let Ok((msg, info)) = r else { continue };
-            cmd_counts.received.fetch_add(1, Ordering::Relaxed);
-            if let Some(rec) = &cmd_rec {
-                let now = wall_ns();
-                let sent = info
-                    .source_timestamp()
-                    .map_or(now, |t| u64::try_from(t.to_nanos()).unwrap_or(now));
-                rec.record(Topic::TorqueCommand.index(), now, sent, &msg);
-            }
-            let v = msg.data;
-            if !v.is_finite() {
-                cmd_counts.rejected.fetch_add(1, Ordering::Relaxed);
-                if last_warn.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
-                    log::warn!(
-                        "rejected torque command {v} (not finite; {} rejected so far); holding the last good value",
-                        cmd_counts.rejected.load(Ordering::Relaxed)
-                    );
-                    last_warn = Some(Instant::now());
+            record_input(
+                &joint_rec,
+                Topic::JointCommands,
+                info.source_timestamp(),
+                &msg,
+            );
+            let counts = &joint_path.counts;
+            counts.joint_received.fetch_add(1, Ordering::Relaxed);
+            match crank_effort(&msg) {
+                Ok(v) => joint_path.offer(v, "joint_commands"),
+                Err(why) => {
+                    counts.received.fetch_add(1, Ordering::Relaxed);
+                    counts.rejected.fetch_add(1, Ordering::Relaxed);
+                    let n = counts.joint_refused.fetch_add(1, Ordering::Relaxed) + 1;
+                    if last_warn.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
+                        log::warn!(
+                            "refused a joint_commands message: {why} ({n} refused so far); holding the last good command"
+                        );
+                        last_warn = Some(Instant::now());
+                    }
                 }
-                continue;
-            }
-            let clipped = v.clamp(-max_torque, max_torque);
-            if clipped != v {
-                cmd_counts.saturated.fetch_add(1, Ordering::Relaxed);
-            }
-            if lockstep {
-                if lock_tx.try_send(clipped).is_err() {
-                    cmd_counts.dropped.fetch_add(1, Ordering::Relaxed);
-                }
-            } else {
-                cmd_counts.set(clipped);
             }
         }
     };
@@ -359,6 +410,16 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
                     record(Topic::MechanismState, now, &ms);
                     let _ = pub_js.publish(js);
                     let _ = pub_ms.publish(ms);
+                    if let Some(p) = &pub_tf {
+                        let tf = visuals.tf(st, stamp);
+                        record(Topic::Tf, now, &tf);
+                        let _ = p.publish(tf);
+                    }
+                    if visuals.due(st) {
+                        let m = visuals.markers(st, stamp);
+                        record(Topic::Markers, now, &m);
+                        let _ = pub_markers.publish(m);
+                    }
                 }
                 Output::Diag(d) => {
                     let status = pub_rec.as_ref().map(|r| &*r.status);
@@ -432,6 +493,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     let work = async {
         tokio::select! {
             _ = cmd_task => {},
+            _ = joint_task => {},
             _ = pub_task => {},
             _ = reset_task => {},
             _ = pause_task => {},
@@ -443,7 +505,9 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         s = shutdown_signal() => log::info!("{s}: shutting down"),
     }
     // Stop the tick loop, then drop the DDS endpoints (they live in the
-    // tasks, dropped with `work`), the node, the spinner, the context.
+    // tasks, dropped with `work`, but for the URDF's), the node, the
+    // spinner, the context.
+    drop(pub_desc);
     let _ = ctl_tx.send(Control::Shutdown);
     let _ = tokio::task::spawn_blocking(move || ticker.join()).await;
     // The tasks (and their recorder handles) are gone: the last sender
@@ -494,6 +558,62 @@ impl Endpoints<'_> {
     ) -> Result<ros2_client::Publisher<M>, NodeError> {
         let what = format!("publisher {}", self.resolved[&t]);
         create(&what, node.create_publisher(&self.topics[&t], None))
+    }
+}
+
+/// The one path every torque command takes, whichever topic brought it:
+/// refused if not finite (the last good one holds), saturated to
+/// ±max_torque, then the latest value (real time) or one tick (lockstep).
+struct CommandPath {
+    counts: Arc<Commands>,
+    lockstep: Option<std::sync::mpsc::SyncSender<f64>>,
+    max_torque: f64,
+    last_warn: Mutex<Option<Instant>>,
+}
+
+impl CommandPath {
+    fn offer(&self, v: f64, topic: &str) {
+        let c = &self.counts;
+        c.received.fetch_add(1, Ordering::Relaxed);
+        if !v.is_finite() {
+            let n = c.rejected.fetch_add(1, Ordering::Relaxed) + 1;
+            if let Ok(mut last) = self.last_warn.lock() {
+                if last.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
+                    log::warn!(
+                        "rejected torque command {v} on {topic} (not finite; {n} rejected so far); holding the last good value"
+                    );
+                    *last = Some(Instant::now());
+                }
+            }
+            return;
+        }
+        let clipped = v.clamp(-self.max_torque, self.max_torque);
+        if clipped != v {
+            c.saturated.fetch_add(1, Ordering::Relaxed);
+        }
+        match &self.lockstep {
+            Some(tx) => {
+                if tx.try_send(clipped).is_err() {
+                    c.dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            None => c.set(clipped),
+        }
+    }
+}
+
+/// Records an incoming message: log time now, publish time the sender's
+/// source timestamp when it has one.
+fn record_input<M: serde::Serialize>(
+    rec: &Option<Recorder>,
+    topic: Topic,
+    source: Option<ros2_client::ROSTime>,
+    msg: &M,
+) {
+    if let Some(rec) = rec {
+        let now = wall_ns();
+        let sent = source.map_or(now, |t| u64::try_from(t.to_nanos()).unwrap_or(now));
+        rec.record(topic.index(), now, sent, msg);
     }
 }
 

@@ -96,6 +96,79 @@ pub fn raise_priority() -> Result<(), i32> {
     }
 }
 
+/// Why the process cannot be pinned to a CPU list.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum AffinityError {
+    /// A listed CPU is not one this process may run on.
+    #[error("node.cpu_affinity {requested:?}: CPU {cpu} is not available to this process (it may run on {allowed:?})")]
+    Unavailable {
+        /// The list asked for.
+        requested: Vec<usize>,
+        /// The first CPU not available.
+        cpu: usize,
+        /// The CPUs it may run on.
+        allowed: Vec<usize>,
+    },
+    /// The kernel refused (errno).
+    #[error("node.cpu_affinity {requested:?}: sched_setaffinity failed (errno {errno})")]
+    Refused {
+        /// The list asked for.
+        requested: Vec<usize>,
+        /// The error number.
+        errno: i32,
+    },
+}
+
+/// The CPUs the calling thread may run on.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: cpu_set_t is plain data; zeroed is the empty set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: pid 0 is the calling thread; the size is that of `set`.
+    let r = unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+    if r != 0 {
+        return Vec::new();
+    }
+    (0..libc::CPU_SETSIZE as usize)
+        // SAFETY: CPU_ISSET reads bit `c` < CPU_SETSIZE of `set`.
+        .filter(|&c| unsafe { libc::CPU_ISSET(c, &set) })
+        .collect()
+}
+
+/// Pins the calling thread, and so every thread it starts afterwards
+/// (they inherit it), to `cpus`, as ros2_control's `cpu_affinity` does.
+/// Call it before any other thread exists to pin the whole process.
+/// Every listed CPU must be one the process may run on now (the kernel
+/// would accept a list with only one of them; we refuse it, so that what
+/// runs is what was asked for).
+///
+/// # Errors
+/// [`AffinityError`] naming the CPU at fault and the ones available.
+pub fn pin_to(cpus: &[usize]) -> Result<(), AffinityError> {
+    let allowed = allowed_cpus();
+    if let Some(&cpu) = cpus.iter().find(|c| !allowed.contains(c)) {
+        return Err(AffinityError::Unavailable {
+            requested: cpus.to_vec(),
+            cpu,
+            allowed,
+        });
+    }
+    // SAFETY: as in allowed_cpus.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    for &c in cpus {
+        // SAFETY: c is in `allowed`, so below CPU_SETSIZE.
+        unsafe { libc::CPU_SET(c, &mut set) };
+    }
+    // SAFETY: pid 0 is the calling thread; `set` is a valid cpu_set_t.
+    let r = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
+    if r != 0 {
+        return Err(AffinityError::Refused {
+            requested: cpus.to_vec(),
+            errno: std::io::Error::last_os_error().raw_os_error().unwrap_or(0),
+        });
+    }
+    Ok(())
+}
+
 /// The bare wake-up loop: `n` absolute sleeps `period` apart on this
 /// thread, with the tick loop's timer slack and priority; returns each
 /// wake-up's lateness in µs, in order, and whether SCHED_FIFO was granted.
@@ -104,4 +177,32 @@ pub fn measure_wakeups(n: u64, period: Duration) -> (Vec<f64>, bool) {
     let pacer = Pacer::new(period, Duration::ZERO);
     let late = (1..=n).map(|k| pacer.wait(k) as f64 * 1e-3).collect();
     (late, fifo)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pinning a fresh thread to one of its CPUs reads back as that CPU;
+    /// a CPU outside the set is refused with the set named.
+    #[test]
+    fn pinning_reads_back_and_refuses_unavailable_cpus() {
+        std::thread::spawn(|| {
+            let allowed = allowed_cpus();
+            assert!(!allowed.is_empty());
+            let last = *allowed.last().unwrap();
+            pin_to(&[last]).unwrap();
+            assert_eq!(allowed_cpus(), [last]);
+            let child = std::thread::spawn(allowed_cpus).join().unwrap();
+            assert_eq!(child, [last], "threads started later inherit it");
+            let other = allowed.iter().copied().find(|&c| c != last);
+            if let Some(o) = other {
+                let e = pin_to(&[o]).unwrap_err();
+                assert!(matches!(e, AffinityError::Unavailable { cpu, .. } if cpu == o));
+                assert!(e.to_string().contains(&format!("CPU {o}")), "{e}");
+            }
+        })
+        .join()
+        .unwrap();
+    }
 }

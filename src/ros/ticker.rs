@@ -21,14 +21,19 @@ use crate::stats::percentile;
 #[derive(Debug, Default)]
 pub struct Commands {
     latest: Mutex<Option<f64>>,
-    /// Commands received (valid or not).
+    /// Commands received (valid or not), from either topic.
     pub received: AtomicU64,
-    /// Commands refused (NaN or infinite).
+    /// Commands refused (NaN or infinite, or a joint_commands message refused).
     pub rejected: AtomicU64,
     /// Commands clipped to ±max_torque.
     pub saturated: AtomicU64,
     /// Lockstep commands dropped because the queue was full.
     pub dropped: AtomicU64,
+    /// joint_commands messages received.
+    pub joint_received: AtomicU64,
+    /// joint_commands messages refused (no crank_joint effort, mismatched
+    /// arrays, a NaN); also counted in `received` and `rejected`.
+    pub joint_refused: AtomicU64,
 }
 
 impl Commands {

@@ -1,7 +1,7 @@
 //! The one table of the node's topics: name, type, QoS and direction.
 //! The node creates its endpoints from it, the recorder registers its
 //! channels from it (in table order, so a topic's recorder index is its
-//! position), `simulate --bag` records its per-tick topics, and the tests
+//! position), `simulate --bag` records its outgoing topics, and the tests
 //! and benchmarks take their QoS from it.
 
 use std::time::Duration;
@@ -10,6 +10,7 @@ use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{MessageTypeName, QosProfile};
 
 use super::args::Names;
+use super::params::NodeConfig;
 use super::schemas;
 use crate::bag::{Qos, TopicInfo};
 
@@ -26,6 +27,14 @@ pub enum Topic {
     Clock,
     /// diagnostic_msgs/DiagnosticArray, out, 1 Hz.
     Diagnostics,
+    /// sensor_msgs/JointState commands as topic_based_ros2_control sends them, in.
+    JointCommands,
+    /// std_msgs/String, the URDF, out, once (transient local).
+    RobotDescription,
+    /// tf2_msgs/TFMessage, out, every tick (node.publish_tf).
+    Tf,
+    /// visualization_msgs/MarkerArray, out, at node.visual_rate.
+    Markers,
 }
 
 /// Whether the node reads or writes a topic.
@@ -44,6 +53,19 @@ pub enum Depth {
     Configured,
     /// A depth fixed by the topic's convention.
     Fixed(usize),
+}
+
+/// When an outgoing topic is published.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cadence {
+    /// At every control tick.
+    Tick,
+    /// At `node.visual_rate` (simulated time).
+    Visual,
+    /// Once, at start (transient local: late joiners get it).
+    Once,
+    /// The node's own reports in wall time (/diagnostics), or an input.
+    Events,
 }
 
 /// One row of the table.
@@ -65,12 +87,13 @@ pub struct TopicSpec {
     pub transient_local: bool,
     /// History depth.
     pub depth: Depth,
-    /// Published at every control tick (what `simulate --bag` records).
-    pub per_tick: bool,
+    /// When it is published; `simulate --bag` records every topic but
+    /// those of [`Cadence::Events`].
+    pub cadence: Cadence,
 }
 
 /// The node's topics.
-pub const TOPICS: [TopicSpec; 5] = [
+pub const TOPICS: [TopicSpec; 9] = [
     TopicSpec {
         topic: Topic::TorqueCommand,
         name: "torque_command",
@@ -82,7 +105,7 @@ pub const TOPICS: [TopicSpec; 5] = [
         reliable: false,
         transient_local: false,
         depth: Depth::Configured,
-        per_tick: false,
+        cadence: Cadence::Events,
     },
     TopicSpec {
         topic: Topic::JointStates,
@@ -93,7 +116,7 @@ pub const TOPICS: [TopicSpec; 5] = [
         reliable: true,
         transient_local: false,
         depth: Depth::Configured,
-        per_tick: true,
+        cadence: Cadence::Tick,
     },
     TopicSpec {
         topic: Topic::MechanismState,
@@ -104,7 +127,7 @@ pub const TOPICS: [TopicSpec; 5] = [
         reliable: true,
         transient_local: false,
         depth: Depth::Configured,
-        per_tick: true,
+        cadence: Cadence::Tick,
     },
     TopicSpec {
         topic: Topic::Clock,
@@ -115,7 +138,7 @@ pub const TOPICS: [TopicSpec; 5] = [
         reliable: true,
         transient_local: false,
         depth: Depth::Configured,
-        per_tick: true,
+        cadence: Cadence::Tick,
     },
     TopicSpec {
         topic: Topic::Diagnostics,
@@ -126,7 +149,55 @@ pub const TOPICS: [TopicSpec; 5] = [
         reliable: true,
         transient_local: false,
         depth: Depth::Configured,
-        per_tick: false,
+        cadence: Cadence::Events,
+    },
+    TopicSpec {
+        topic: Topic::JointCommands,
+        name: "joint_commands",
+        package: "sensor_msgs",
+        type_name: "JointState",
+        direction: Direction::In,
+        // TopicBasedSystem publishes with rclcpp::QoS(1): reliable,
+        // volatile, keep-last 1; only the newest command matters.
+        reliable: true,
+        transient_local: false,
+        depth: Depth::Fixed(1),
+        cadence: Cadence::Events,
+    },
+    TopicSpec {
+        topic: Topic::RobotDescription,
+        name: "robot_description",
+        package: "std_msgs",
+        type_name: "String",
+        direction: Direction::Out,
+        // As robot_state_publisher: reliable, transient local, keep-last 1.
+        reliable: true,
+        transient_local: true,
+        depth: Depth::Fixed(1),
+        cadence: Cadence::Once,
+    },
+    TopicSpec {
+        topic: Topic::Tf,
+        name: "/tf",
+        package: "tf2_msgs",
+        type_name: "TFMessage",
+        direction: Direction::Out,
+        // As tf2_ros's TransformBroadcaster: reliable, volatile, keep-last 100.
+        reliable: true,
+        transient_local: false,
+        depth: Depth::Fixed(100),
+        cadence: Cadence::Tick,
+    },
+    TopicSpec {
+        topic: Topic::Markers,
+        name: "visualization_marker_array",
+        package: "visualization_msgs",
+        type_name: "MarkerArray",
+        direction: Direction::Out,
+        reliable: true,
+        transient_local: false,
+        depth: Depth::Configured,
+        cadence: Cadence::Visual,
     },
 ];
 
@@ -168,6 +239,16 @@ impl TopicSpec {
     /// The type name for ros2-client.
     pub fn message_type(&self) -> MessageTypeName {
         MessageTypeName::new(self.package, self.type_name)
+    }
+
+    /// Whether the node publishes this topic with these settings
+    /// (`node.publish_clock`, `node.publish_tf`).
+    pub fn enabled(&self, node: &NodeConfig) -> bool {
+        match self.topic {
+            Topic::Clock => node.publish_clock,
+            Topic::Tf => node.publish_tf,
+            _ => true,
+        }
     }
 
     /// The history depth, given `node.qos_depth`.

@@ -14,7 +14,16 @@ the node's wall time, far longer than a round trip), then answers the last
 state, and from then on exactly one command per state: the same run on
 every machine.
 
-usage: pi_speed.py SETPOINT_RAD_S SIM_DURATION_S
+With TOPIC joint_commands the controller speaks as
+topic_based_ros2_control's TopicBasedSystem does: sensor_msgs/JointState
+on /joint_commands (reliable, keep-last 1: rclcpp::QoS(1)), every joint
+named, `effort` only for crank_joint; and it reads joint_states as
+TopicBasedSystem subscribes them (SensorDataQoS: best effort, keep-last
+5). Before closing the loop it sends three malformed commands, one per
+/diagnostics report (a keep-last-1 writer would overwrite unsent ones),
+each of which the node must refuse and count without advancing.
+
+usage: pi_speed.py SETPOINT_RAD_S SIM_DURATION_S [torque_command|joint_commands]
 """
 import sys
 
@@ -24,12 +33,17 @@ from rclpy.node import Node
 from diagnostic_msgs.msg import DiagnosticArray
 from flexcrank_msgs.msg import MechanismState
 from sensor_msgs.msg import JointState
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from std_msgs.msg import Float64
 
 from common import emit, spin_until
 
 SETPOINT = float(sys.argv[1])
 DURATION = float(sys.argv[2])
+TOPIC = sys.argv[3] if len(sys.argv) > 3 else "torque_command"
+JOINTS = ["crank_joint", "rod_joint", "slider_joint"]
+# Refused by the node: no crank_joint; two efforts for three names; a NaN.
+BAD = [(["rod_joint", "slider_joint"], [0.1]), (JOINTS, [0.1, 0.2]), (JOINTS, [float("nan")])]
 # Gains for J(φ) ≈ 1.7e-3..3.7e-3 kg m²: a ~130 rad/s loop (Kp/J) with the
 # integral zero at ~29 rad/s. The inertia ripple ½J′φ̇² (at twice the
 # revolution frequency, 10 rad/s at 5 rad/s) is held to ~1 % by
@@ -39,9 +53,21 @@ KP, KI = 0.35, 10.0
 
 rclpy.init()
 node = Node("pi_speed_controller")
-pub = node.create_publisher(Float64, "/torque_command", 10)
+if TOPIC == "joint_commands":
+    pub = node.create_publisher(JointState, "/joint_commands", QoSProfile(depth=1))
+else:
+    pub = node.create_publisher(Float64, "/torque_command", 10)
 st = {"phase": "start", "diags": 0, "last": None, "integral": 0.0, "t_prev": None,
-      "t0": None, "speeds": [], "defl": [], "n": 0}
+      "t0": None, "speeds": [], "defl": [], "n": 0, "bad_sent": 0, "refused": [], "diag": None}
+
+
+def send(torque, names=None, effort=None):
+    if TOPIC == "joint_commands":
+        m = JointState(name=names or JOINTS, effort=[torque] if effort is None else effort)
+        m.header.stamp = node.get_clock().now().to_msg()
+        pub.publish(m)
+    else:
+        pub.publish(Float64(data=torque))
 
 
 def stamp(m):
@@ -54,7 +80,7 @@ def answer(m):
     if st["t_prev"] is not None:
         st["integral"] += e * (t - st["t_prev"])
     st["t_prev"] = t
-    pub.publish(Float64(data=KP * e + KI * st["integral"]))
+    send(KP * e + KI * st["integral"])
     st["speeds"].append((t - st["t0"], w))
     st["n"] += 1
 
@@ -67,13 +93,38 @@ def on_joints(m):
         answer(m)
 
 
-def on_diag(_m):
+def diag_value(m, key):
+    for s in m.status:
+        for kv in s.values:
+            if kv.key == key:
+                return kv.value
+    return None
+
+
+def start_loop():
+    st["phase"] = "run"
+    st["t0"] = stamp(st["last"])
+    answer(st["last"])
+
+
+def on_diag(m):
+    st["diag"] = {kv.key: kv.value for s in m.status for kv in s.values}
     if st["phase"] == "drain":
         st["diags"] += 1
         if st["diags"] >= 2:
-            st["phase"] = "run"
-            st["t0"] = stamp(st["last"])
-            answer(st["last"])
+            if TOPIC == "joint_commands":
+                st["phase"] = "bad"
+            else:
+                start_loop()
+    if st["phase"] == "bad":
+        refused = int(diag_value(m, "joint_commands_refused") or 0)
+        st["refused"].append(refused)
+        if refused == st["bad_sent"] and st["bad_sent"] < len(BAD):
+            names, effort = BAD[st["bad_sent"]]
+            send(0.0, names, effort)
+            st["bad_sent"] += 1
+        elif refused == len(BAD):
+            start_loop()
 
 
 def on_state(m):
@@ -84,14 +135,17 @@ def on_state(m):
 
 def kick():
     if st["phase"] == "start":
-        pub.publish(Float64(data=0.0))
+        send(0.0)
 
 
-node.create_subscription(JointState, "/joint_states", on_joints, 10)
+if TOPIC == "joint_commands":
+    node.create_subscription(JointState, "/joint_states", on_joints, qos_profile_sensor_data)
+else:
+    node.create_subscription(JointState, "/joint_states", on_joints, 10)
 node.create_subscription(MechanismState, "/mechanism_state", on_state, 10)
 node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
 node.create_timer(0.05, kick)
-if not spin_until(node, lambda: st["phase"] == "run", 20.0):
+if not spin_until(node, lambda: st["phase"] == "run", 30.0):
     emit({"error": f"no loop: phase {st['phase']}"})
     sys.exit(1)
 done = spin_until(node, lambda: st["speeds"] and st["speeds"][-1][0] >= DURATION, 120.0)
@@ -108,6 +162,8 @@ emit({
     "defl_finite": all(d == d and abs(d) < 1.0 for d in defl),
     # (t, mid_defl, phi, phi_dot, phi_ddot, psi, psi_dot) of the last 2.5 s.
     "states": [list(d) for d in st["defl"] if d[0] > t_end - 2.5],
+    "refused_seen": st["refused"],
+    "last_diag": st["diag"],
 })
 node.destroy_node()
 rclpy.shutdown()
