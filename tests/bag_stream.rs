@@ -65,7 +65,7 @@ fn reading_a_gigabyte_bag_keeps_memory_flat() {
         assert_eq!(m.log_ns, i * 1_000_000);
         sum_read += i + u64::from(m.data[SIZE - 1]);
         count += 1;
-        if count % 50 == 0 {
+        if count.is_multiple_of(50) {
             peak = peak.max(rss_kb());
         }
     }

@@ -14,7 +14,7 @@ fn run(cfg: &ModelConfig, seconds: f64, every: f64) -> Vec<(f64, Vec<f64>, f64)>
     let mut out = Vec::new();
     for n in 1..=steps {
         let s = sim.step(0.0).unwrap();
-        if n % stride == 0 {
+        if n.is_multiple_of(stride) {
             out.push((s.time, s.elastic.clone(), s.mid_defl));
         }
     }
@@ -81,7 +81,7 @@ fn slowly_driven_response_is_quasi_static() {
     let mut worst: f64 = 0.0;
     for n in 1..=60_000u64 {
         let s = sim.step(0.0).unwrap();
-        if n >= 50_000 && n % 1_000 == 0 {
+        if n >= 50_000 && n.is_multiple_of(1_000) {
             assert!(s.omega < 25.0);
             model.assemble(s.phi, &mut m, &mut k);
             let mo = model.motion(s.phi, s.omega, 0.0);

@@ -16,7 +16,7 @@ fn work_of_the_torque_equals_the_kinetic_energy() {
         let mut worst: f64 = 0.0;
         for n in 1..=steps {
             let s = sim.step(0.0).unwrap();
-            if n % 10_000 == 0 {
+            if n.is_multiple_of(10_000) {
                 let w = cfg.torque.mt0 * s.phi + cfg.torque.mt1 * (1.0 - s.phi.cos());
                 let t = mech.kinetic_energy(s.phi, s.omega);
                 worst = worst.max((w - t).abs() / w);

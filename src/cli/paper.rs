@@ -144,7 +144,7 @@ fn simulate_case(
             }
         }
         n += 1;
-        if n % 4096 == 0 {
+        if n.is_multiple_of(4096) {
             bar.set(n);
         }
     })

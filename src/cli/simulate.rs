@@ -136,11 +136,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 limit * 1e3
             );
         }
-        if n % every == 0 || n == total {
+        if n.is_multiple_of(every) || n == total {
             out.row(st)?;
         }
         if let Some(b) = &mut bag {
-            if n % b.every == 0 {
+            if n.is_multiple_of(b.every) {
                 b.tick(st)?;
             }
         }
@@ -156,7 +156,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "flexcrank: {} steps of {} s, {} rows written to {}",
         total,
         dt,
-        total / every + 1 + u64::from(total % every != 0),
+        total / every + 1 + u64::from(!total.is_multiple_of(every)),
         a.output.display()
     );
     Ok(())

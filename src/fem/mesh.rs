@@ -130,7 +130,7 @@ impl Mesh {
     /// If `n_crank < 1` or `n_rod` is not even and ≥ 2 (the config layer
     /// rejects these before).
     pub fn new(spec: MeshSpec) -> Self {
-        assert!(spec.n_crank >= 1 && spec.n_rod >= 2 && spec.n_rod % 2 == 0);
+        assert!(spec.n_crank >= 1 && spec.n_rod >= 2 && spec.n_rod.is_multiple_of(2));
         let (nc, nr) = (spec.n_crank, spec.n_rod);
         let mut names = Vec::new();
         let push = |names: &mut Vec<String>, name: String| {
