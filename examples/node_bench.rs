@@ -14,7 +14,8 @@
 //!    /proc/PID/stat.
 //!    BENCH_NODE_CPUS=LIST pins the node with taskset, BENCH_BEST_EFFORT=1
 //!    makes the controller read best effort, BENCH_RECORD=DIR records a bag,
-//!    BUSY_WAIT_US=N sets node.busy_wait_us.
+//!    BUSY_WAIT_US=N sets node.busy_wait_us, BENCH_FOXGLOVE=1 serves the
+//!    Foxglove live view with one client subscribed to every channel.
 //! 2. Lockstep with the same controller for 5 s: cycles per second.
 
 use std::process::{Child, Command, Stdio};
@@ -23,7 +24,7 @@ use std::time::{Duration, Instant};
 use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
 use flexcrank::ros::node::make_context;
 use flexcrank::ros::topics::reliable;
-use futures::StreamExt;
+use futures::{SinkExt, StreamExt};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 
 fn node_exe() -> std::path::PathBuf {
@@ -44,6 +45,10 @@ fn start(domain: u16, extra: &[&str]) -> Child {
             format!("{dir}-{domain}"),
             "--overwrite".into(),
         ]);
+    }
+    // BENCH_FOXGLOVE=1: serve the live view (see foxglove_client).
+    if std::env::var_os("BENCH_FOXGLOVE").is_some() {
+        args.extend(["--foxglove".into(), foxglove_address(domain)]);
     }
     args.extend(["--ros-args", "-p", "node.command_timeout:=10.0", "-p"].map(String::from));
     args.push(format!(
@@ -156,6 +161,48 @@ fn peer(ctx: &ros2_client::Context) -> Peer {
     }
 }
 
+/// Where the node of `domain` serves the live view.
+fn foxglove_address(domain: u16) -> String {
+    format!("127.0.0.1:{}", 8700 + domain)
+}
+
+/// One Foxglove client on the live view at `addr`: subscribes to every
+/// channel advertised and counts the messages it reads.
+async fn foxglove_client(addr: String, count: std::sync::Arc<std::sync::atomic::AtomicU64>) {
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+    use tokio_tungstenite::tungstenite::Message;
+    let mut req = format!("ws://{addr}").into_client_request().unwrap();
+    let protocol = "foxglove.sdk.v1".parse().unwrap();
+    req.headers_mut().insert("sec-websocket-protocol", protocol);
+    let (mut ws, _) = tokio_tungstenite::connect_async(req)
+        .await
+        .expect("connect to the live view");
+    let mut id = 0u32;
+    while let Some(Ok(m)) = ws.next().await {
+        match m {
+            Message::Text(t) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap_or_default();
+                if v["op"] != "advertise" {
+                    continue;
+                }
+                let mut subs = Vec::new();
+                for c in v["channels"].as_array().into_iter().flatten() {
+                    id += 1;
+                    subs.push(serde_json::json!({"id": id, "channelId": c["id"]}));
+                }
+                let op = serde_json::json!({"op": "subscribe", "subscriptions": subs});
+                if ws.send(Message::Text(op.to_string().into())).await.is_err() {
+                    return;
+                }
+            }
+            Message::Binary(_) => {
+                count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+            _ => {}
+        }
+    }
+}
+
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() {
     let seconds: f64 = std::env::args()
@@ -184,7 +231,16 @@ async fn main() {
     tokio::time::timeout(Duration::from_secs(10), p.ms.wait_for_publisher(&p.node))
         .await
         .expect("discovery");
+    // The node listens before it joins DDS: after discovery it serves.
+    let fox_count = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let fox_task = std::env::var_os("BENCH_FOXGLOVE").map(|_| {
+        tokio::spawn(foxglove_client(
+            foxglove_address(71),
+            std::sync::Arc::clone(&fox_count),
+        ))
+    });
     tokio::time::sleep(Duration::from_millis(500)).await;
+    let fox0 = fox_count.load(std::sync::atomic::Ordering::Relaxed);
     let (cpu0, t_cpu0) = (cpu_ticks(child.id()), Instant::now());
     let threads0 = thread_ticks(child.id());
     let rows = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
@@ -230,6 +286,7 @@ async fn main() {
     }
     let cpu1 = cpu_ticks(child.id());
     let threads1 = thread_ticks(child.id());
+    let fox_messages = fox_count.load(std::sync::atomic::Ordering::Relaxed) - fox0;
     let hz = 100.0; // USER_HZ on Linux
     let cpu = (cpu1 - cpu0) as f64 / hz / t_cpu0.elapsed().as_secs_f64() * 100.0;
     let per_thread: Vec<String> = threads1
@@ -244,6 +301,9 @@ async fn main() {
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let _ = child.wait();
     diag_task.abort();
+    if let Some(t) = fox_task {
+        t.abort();
+    }
     let rows = rows.lock().unwrap().clone();
     drop(p.node);
     let _ = tokio::time::timeout(Duration::from_secs(1), spin).await;
@@ -273,6 +333,9 @@ async fn main() {
         latencies.len()
     );
     println!("  node CPU: {cpu:.1} % of one core");
+    if std::env::var_os("BENCH_FOXGLOVE").is_some() {
+        println!("  Foxglove client: {fox_messages} messages over the measurement");
+    }
     println!("  per thread, % of one core: {}", per_thread.join(", "));
 
     // 2. Lockstep.

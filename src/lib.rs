@@ -11,9 +11,11 @@
 //!    [`model`] (the formulations and their checked config) → [`sim`] (the
 //!    facade) → [`study`] (offline studies).
 //! 2. Storage and wiring — these do I/O: [`files`] (atomic writes) →
-//!    [`bag`] (rosbag2 storage, no ROS types) → [`ros`] (messages, the
-//!    node, the parameter-file format, the recorder) → [`replay`] (sim +
-//!    bag + messages).
+//!    [`bag`] (rosbag2 storage, no ROS types) →
+//!    [`foxglove`](mod@crate::foxglove) (the live view, over the Foxglove
+//!    WebSocket protocol; no ROS types) → [`ros`] (messages, the node, the
+//!    parameter-file format, the recorder) → [`replay`] (sim + bag +
+//!    messages).
 //! 3. The command line (`src/cli`, in the binary).
 
 #![warn(missing_docs)]
@@ -21,6 +23,7 @@
 pub mod bag;
 pub mod fem;
 pub mod files;
+pub mod foxglove;
 pub mod mechanism;
 pub mod model;
 pub mod replay;

@@ -1,7 +1,8 @@
 //! Command-line parsing and the commands. Each error kind maps to its
 //! documented exit code: 2 for input the user must change (arguments,
-//! config, a bag directory or file that cannot be used), 1 for a failure
-//! while running (the solver, I/O, DDS) and for a replay that diverged.
+//! config, a bag directory or file that cannot be used, an address the
+//! live view cannot listen on), 1 for a failure while running (the
+//! solver, I/O, DDS) and for a replay that diverged.
 
 mod bag;
 mod modes;
@@ -110,6 +111,8 @@ fn exit_code(e: &anyhow::Error) -> u8 {
                 || c.is::<flexcrank::ros::args::ArgsError>()
                 || c.is::<flexcrank::model::InvalidConfig>()
                 || c.is::<flexcrank::section::SectionError>()
+                || c.downcast_ref::<flexcrank::foxglove::ViewError>()
+                    .is_some_and(|v| v.is_bad_address())
                 || c.downcast_ref::<BagError>().is_some_and(|b| {
                     // An existing bag, a directory that cannot be made, a
                     // damaged file: the user picks another.

@@ -19,7 +19,8 @@ use super::BadInput;
 /// --config it runs the embedded default: the paper's max-stiffness
 /// mechanism driven by the paper's torque law plus commands. Honours
 /// ROS_DOMAIN_ID, ROS_LOCALHOST_ONLY=1 and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
-/// Stops on SIGINT or SIGTERM.
+/// With --foxglove it also serves the Foxglove app a live 3D view, the
+/// state for plots and the config. Stops on SIGINT or SIGTERM.
 #[derive(clap::Args, Debug, Default)]
 pub struct Args {
     /// Base config (ROS 2 parameter file); --params-file and -p in --ros-args apply on top.
@@ -35,6 +36,16 @@ pub struct Args {
     /// Store chunks uncompressed (default: zstd).
     #[arg(long)]
     no_compression: bool,
+    /// Also serve the live view to the Foxglove app (Foxglove WebSocket
+    /// protocol) on IP:PORT; without a value on 127.0.0.1:8765.
+    #[arg(
+        long,
+        value_name = "HOST:PORT",
+        num_args = 0..=1,
+        default_missing_value = flexcrank::foxglove::DEFAULT_ADDRESS,
+        value_parser = flexcrank::foxglove::parse_address,
+    )]
+    foxglove: Option<std::net::SocketAddr>,
     /// ROS arguments: --ros-args [-r from:=to] [-r __ns:=/ns] [-r __node:=name]
     /// [-p name:=value] [--params-file FILE] [--log-level LEVEL].
     #[arg(
@@ -124,6 +135,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         names,
         domain_id: domain_id()?,
         localhost_only: localhost_only(),
+        foxglove: a.foxglove,
     };
     node::run(settings).context("the ROS 2 node failed")
 }

@@ -23,6 +23,7 @@ use super::recorder::{wall_ns, RecordSettings, Recorder};
 use super::services::{ask, serve};
 use super::ticker::{self, Commands, Control, Diag, Output, TickerIo};
 use super::topics::{Direction, Topic, TOPICS};
+use crate::foxglove::{LiveView, ViewError, ViewSettings};
 use crate::model::StartError;
 use crate::sim::Simulator;
 
@@ -39,6 +40,8 @@ pub struct NodeSettings {
     pub localhost_only: bool,
     /// Record a bag, and where.
     pub record: Option<RecordSettings>,
+    /// Serve the Foxglove live view, and where.
+    pub foxglove: Option<std::net::SocketAddr>,
 }
 
 /// A library error as a source.
@@ -71,6 +74,9 @@ pub enum NodeError {
     /// The bag cannot be recorded.
     #[error("cannot record")]
     Record(#[from] crate::bag::BagError),
+    /// The Foxglove live view cannot be served.
+    #[error("cannot start the Foxglove live view")]
+    Foxglove(#[from] ViewError),
 }
 
 fn create<T, E: std::error::Error + Send + Sync + 'static>(
@@ -127,10 +133,36 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         domain_id,
         localhost_only,
         record,
+        foxglove,
     } = settings;
     let nc = params.node.clone();
     let model = &params.model;
     let depth = nc.depth();
+    // The live view before DDS: an address that cannot be served fails
+    // before any DDS traffic.
+    let (view, mut feed) = match foxglove {
+        None => (None, None),
+        Some(addr) => {
+            let view_settings = ViewSettings {
+                addr,
+                visual_rate: nc.visual_rate,
+                deflection_scale: nc.deflection_scale,
+                config_yaml: params.to_yaml(),
+            };
+            let (v, f) = LiveView::start(view_settings, model, sim.node_info()).await?;
+            if !v.addr().ip().is_loopback() {
+                log::warn!(
+                    "the Foxglove live view on {} is open to other machines",
+                    v.addr()
+                );
+            }
+            log::info!(
+                "Foxglove live view on {} (Foxglove: Open connection, Foxglove WebSocket)",
+                v.url()
+            );
+            (Some(v), Some(f))
+        }
+    };
     let context = make_context(domain_id, localhost_only)?;
     // Declaration goes through the validator too: accept until the node exists.
     let running = Arc::new(AtomicBool::new(false));
@@ -359,6 +391,9 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
                     record(Topic::MechanismState, now, &ms);
                     let _ = pub_js.publish(js);
                     let _ = pub_ms.publish(ms);
+                    if let Some(f) = &mut feed {
+                        f.tick(st);
+                    }
                 }
                 Output::Diag(d) => {
                     let status = pub_rec.as_ref().map(|r| &*r.status);
@@ -451,6 +486,9 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     drop(recorder);
     if let Some(h) = bag_thread {
         let _ = tokio::task::spawn_blocking(move || h.join()).await;
+    }
+    if let Some(v) = view {
+        v.stop(Duration::from_millis(500)).await;
     }
     drop(node);
     let _ = tokio::time::timeout(Duration::from_millis(500), spin_task).await;
