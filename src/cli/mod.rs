@@ -3,10 +3,13 @@
 //! config, a bag directory or file that cannot be used), 1 for a failure
 //! while running (the solver, I/O, DDS) and for a replay that diverged.
 
+mod animate;
 mod bag;
+mod frame;
 mod modes;
 mod node;
 mod output;
+mod palette;
 mod paper;
 mod plot;
 mod section;
@@ -60,6 +63,7 @@ enum Command {
     Replay(bag::ReplayArgs),
     Bag(bag::BagArgs),
     Urdf(urdf::Args),
+    Animate(animate::Args),
 }
 
 /// Parses the command line and runs the command.
@@ -83,6 +87,7 @@ pub fn run() -> ExitCode {
         Some(Command::Replay(a)) => bag::replay(a),
         Some(Command::Bag(a)) => bag::run(a),
         Some(Command::Urdf(a)) => urdf::run(a),
+        Some(Command::Animate(a)) => animate::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -37,7 +37,8 @@ pub struct LineFigure<'a> {
     pub x_range: (f64, f64),
 }
 
-fn fonts() {
+/// Registers the embedded font for the bitmap backends' text (once).
+pub fn fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The PNG backend draws text with ab_glyph from this embedded font.
