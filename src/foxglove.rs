@@ -16,7 +16,7 @@
 //!
 //! **The scene** is drawn from [`crate::scene`], in the URDF's frames: the
 //! crank and the rod as LINE_STRIPs through the beam elements' own shape
-//! functions ([`POINTS_PER_ELEMENT`] points per element), the elastic part
+//! functions ([`crate::scene::POINTS_PER_ELEMENT`] points per element), the elastic part
 //! magnified by `deflection_scale` and coloured by the outer-fibre bending
 //! strain |ε| on a scale from 0 to the largest |ε| drawn since the start
 //! (or the last reset); the rod's chord A–B as a thin line, the slider as
@@ -50,7 +50,9 @@ use foxglove::{
 use serde::{Deserialize, Serialize};
 
 use crate::model::{ModelConfig, NodeInfo, State};
-use crate::scene::{colour, Deformed, Geometry, Joints, Planar, Strip};
+use crate::scene::{
+    colour, Joints, Pictures, Planar, Strip, BASE_FRAME, CRANK_FRAME, ROD_FRAME, SLIDER_FRAME,
+};
 
 /// Where the view listens unless told otherwise: loopback only (a live
 /// view is for this machine; serving others takes an explicit address),
@@ -67,19 +69,6 @@ pub const STATE_TOPIC: &str = "/mechanism_state";
 pub const CONFIG_TOPIC: &str = "/config";
 /// Every channel the server advertises.
 pub const TOPICS: [&str; 4] = [SCENE_TOPIC, TF_TOPIC, STATE_TOPIC, CONFIG_TOPIC];
-
-/// The URDF's fixed frame.
-pub const BASE_FRAME: &str = "base_link";
-/// The crank's frame (turns by φ about z at O).
-pub const CRANK_FRAME: &str = "crank_link";
-/// The rod's frame (at the crank pin, along the rod).
-pub const ROD_FRAME: &str = "rod_link";
-/// The slider's frame (at B).
-pub const SLIDER_FRAME: &str = "slider_link";
-
-/// Points drawn per beam element: 8 keeps the Hermite cubic smooth on
-/// screen (the minimum, as for the RViz markers).
-pub const POINTS_PER_ELEMENT: usize = 8;
 
 /// The JSON Schema of [`STATE_TOPIC`]; its properties are the fields of
 /// [`StateJson`] (a unit test holds them equal).
@@ -264,16 +253,7 @@ pub struct Feed {
     scene: Channel<SceneUpdate>,
     tf: Channel<FrameTransforms>,
     state: Arc<RawChannel>,
-    geometry: Geometry,
-    deformed: Deformed,
-    scale: f64,
-    rate: f64,
-    /// Index of the last picture sent, ⌊t · rate⌋; None before the first.
-    last: Option<u64>,
-    /// The largest |ε| drawn since the start or the last reset.
-    strain_peak: f64,
-    /// Simulation time of the last tick (a decrease is a reset).
-    time: f64,
+    pictures: Pictures,
     /// Simulation time of the last tick, ns, for the config's log time.
     now: Arc<AtomicU64>,
     /// The JSON of the state, reused.
@@ -343,13 +323,7 @@ impl LiveView {
             scene,
             tf,
             state,
-            geometry: Geometry::new(model),
-            deformed: Deformed::new(nodes, POINTS_PER_ELEMENT),
-            scale: deflection_scale,
-            rate: visual_rate,
-            last: None,
-            strain_peak: 0.0,
-            time: 0.0,
+            pictures: Pictures::new(model, nodes, deflection_scale, visual_rate),
             now,
             json: Vec::with_capacity(512),
         };
@@ -407,7 +381,7 @@ impl Feed {
                 self.state.log_with_meta(&self.json, meta);
             }
         }
-        if !self.due(st) {
+        if !self.pictures.due(st) {
             return;
         }
         let stamp = timestamp(ns);
@@ -420,26 +394,9 @@ impl Feed {
         }
     }
 
-    /// Whether a picture is due at `st` (and if so, counts it as sent).
-    fn due(&mut self, st: &State) -> bool {
-        if st.time < self.time {
-            // A reset: start over.
-            self.last = None;
-            self.strain_peak = 0.0;
-        }
-        self.time = st.time;
-        // The 1e-9 keeps a tick that lands on k / rate from rounding below it.
-        let k = (st.time * self.rate + 1e-9).floor() as u64;
-        if self.last.is_some_and(|l| l >= k) {
-            return false;
-        }
-        self.last = Some(k);
-        true
-    }
-
     /// The URDF's three moving transforms at `st`.
     fn transforms(&self, st: &State, stamp: Timestamp) -> FrameTransforms {
-        let j = Joints::at(st, &self.geometry);
+        let j = Joints::at(st, self.pictures.geometry());
         let t = |parent: &str, child: &str, p: &Planar| FrameTransform {
             timestamp: Some(stamp),
             parent_frame_id: parent.into(),
@@ -463,13 +420,9 @@ impl Feed {
     /// The scene at `st`: entities `crank`, `rod` (its strip, then its
     /// chord), `slider` and `label`.
     fn scene(&mut self, st: &State, stamp: Timestamp) -> SceneUpdate {
-        let g = self.geometry;
-        self.deformed.update(st, &g, self.scale);
-        let peak = self
-            .strain_peak
-            .max(self.deformed.crank.max_strain())
-            .max(self.deformed.rod.max_strain());
-        self.strain_peak = peak;
+        let peak = self.pictures.draw(st);
+        let g = *self.pictures.geometry();
+        let deformed = self.pictures.deformed();
         let entity = |id: &str, frame: &str| SceneEntity {
             timestamp: Some(stamp),
             frame_id: frame.into(),
@@ -479,12 +432,7 @@ impl Feed {
             ..SceneEntity::default()
         };
         let crank = SceneEntity {
-            lines: vec![strip(
-                &self.deformed.crank,
-                0.0,
-                0.5 * g.crank_diameter,
-                peak,
-            )],
+            lines: vec![strip(&deformed.crank, 0.0, 0.5 * g.crank_diameter, peak)],
             ..entity("crank", CRANK_FRAME)
         };
         let chord = LinePrimitive {
@@ -497,7 +445,7 @@ impl Feed {
         };
         let rod = SceneEntity {
             lines: vec![
-                strip(&self.deformed.rod, g.rod_z, 0.5 * g.rod_diameter, peak),
+                strip(&deformed.rod, g.rod_z, 0.5 * g.rod_diameter, peak),
                 chord,
             ],
             ..entity("rod", ROD_FRAME)
@@ -538,7 +486,7 @@ impl Feed {
                     b: 1.0,
                     a: 1.0,
                 }),
-                text: label_text(self.scale, peak),
+                text: self.pictures.label(),
             }],
             ..entity("label", BASE_FRAME)
         };
@@ -547,14 +495,6 @@ impl Feed {
             entities: vec![crank, rod, slider, label],
         }
     }
-}
-
-/// The label: the magnification and the colour scale.
-pub fn label_text(scale: f64, strain_peak: f64) -> String {
-    format!(
-        "elastic deflection x{scale}; colour: |bending strain| 0 to {:.3} micro",
-        strain_peak * 1e6
-    )
 }
 
 /// A deformed link as a LINE_STRIP, coloured by |ε| / `peak`.

@@ -288,6 +288,103 @@ impl Deformed {
     }
 }
 
+/// The URDF's fixed frame.
+pub const BASE_FRAME: &str = "base_link";
+/// The crank's frame (turns by φ about z at O).
+pub const CRANK_FRAME: &str = "crank_link";
+/// The rod's frame (at the crank pin, along the rod).
+pub const ROD_FRAME: &str = "rod_link";
+/// The slider's frame (at B).
+pub const SLIDER_FRAME: &str = "slider_link";
+
+/// Points drawn per beam element by the live pictures: 8 keeps the
+/// Hermite cubic smooth on screen.
+pub const POINTS_PER_ELEMENT: usize = 8;
+
+/// The live pictures of a run (RViz markers, the Foxglove scene): when
+/// one is due and the colour scale it is drawn on.
+///
+/// Picture k is due at the first state with t ≥ k / rate, in simulated
+/// time, so a run faster or slower than real time draws the same
+/// pictures. The colour scale runs from 0 to the largest |ε| drawn since
+/// the start; a state earlier than the last one seen is a reset and
+/// starts both over.
+#[derive(Debug, Clone)]
+pub struct Pictures {
+    geometry: Geometry,
+    deformed: Deformed,
+    scale: f64,
+    rate: f64,
+    /// Index of the last picture sent, ⌊t · rate⌋; None before the first.
+    last: Option<u64>,
+    /// The largest |ε| drawn since the start or the last reset.
+    strain_peak: f64,
+    /// Simulation time of the last state seen.
+    time: f64,
+}
+
+impl Pictures {
+    /// Pictures of `cfg` on a mesh with these nodes, `rate` per simulated
+    /// second, the elastic part magnified by `scale`.
+    pub fn new(cfg: &ModelConfig, nodes: &[NodeInfo], scale: f64, rate: f64) -> Self {
+        Pictures {
+            geometry: Geometry::new(cfg),
+            deformed: Deformed::new(nodes, POINTS_PER_ELEMENT),
+            scale,
+            rate,
+            last: None,
+            strain_peak: 0.0,
+            time: 0.0,
+        }
+    }
+
+    /// The sizes drawn.
+    pub fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+
+    /// Whether a picture is due at `st` (and if so, counts it as sent).
+    pub fn due(&mut self, st: &State) -> bool {
+        if st.time < self.time {
+            self.last = None;
+            self.strain_peak = 0.0;
+        }
+        self.time = st.time;
+        // The 1e-9 keeps a state that lands on k / rate from rounding below it.
+        let k = (st.time * self.rate + 1e-9).floor() as u64;
+        if self.last.is_some_and(|l| l >= k) {
+            return false;
+        }
+        self.last = Some(k);
+        true
+    }
+
+    /// Deforms the links to `st` (see [`Pictures::deformed`]) and widens
+    /// the colour scale; returns its top, |ε|.
+    pub fn draw(&mut self, st: &State) -> f64 {
+        self.deformed.update(st, &self.geometry, self.scale);
+        self.strain_peak = self
+            .strain_peak
+            .max(self.deformed.crank.max_strain())
+            .max(self.deformed.rod.max_strain());
+        self.strain_peak
+    }
+
+    /// The links as last drawn.
+    pub fn deformed(&self) -> &Deformed {
+        &self.deformed
+    }
+
+    /// The label: the magnification and the colour scale as last drawn.
+    pub fn label(&self) -> String {
+        format!(
+            "elastic deflection x{}; colour: |bending strain| 0 to {:.3} micro",
+            self.scale,
+            self.strain_peak * 1e6
+        )
+    }
+}
+
 /// A colour map for values in [0, 1] (clamped): dark blue through teal and
 /// green to yellow, the perceptually ordered stops of matplotlib's viridis.
 pub fn colour(t: f64) -> [f32; 3] {

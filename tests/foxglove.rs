@@ -17,13 +17,13 @@ use std::time::Duration;
 
 use common::*;
 use flexcrank::foxglove::{
-    LiveView, StateJson, ViewSettings, BASE_FRAME, CONFIG_TOPIC, CRANK_FRAME, DEFAULT_ADDRESS,
-    POINTS_PER_ELEMENT, ROD_FRAME, SCENE_TOPIC, SLIDER_FRAME, STATE_SCHEMA, STATE_TOPIC, TF_TOPIC,
-    TOPICS,
+    LiveView, StateJson, ViewSettings, CONFIG_TOPIC, DEFAULT_ADDRESS, SCENE_TOPIC, STATE_SCHEMA,
+    STATE_TOPIC, TF_TOPIC, TOPICS,
 };
 use flexcrank::ros::msgs::{MechanismState, Time};
 use flexcrank::ros::params::Params;
 use flexcrank::scene::Geometry;
+use flexcrank::scene::{BASE_FRAME, CRANK_FRAME, POINTS_PER_ELEMENT, ROD_FRAME, SLIDER_FRAME};
 use flexcrank::sim::Simulator;
 use foxglove::messages::line_primitive::Type as LineType;
 use foxglove::messages::{FrameTransforms, Quaternion, SceneUpdate};

@@ -23,33 +23,15 @@ use super::params::Params;
 use super::topics::Topic;
 use super::urdf::{urdf, ControlTopics};
 use crate::model::{NodeInfo, State};
-use crate::scene::{colour, Deformed, Geometry, Joints, Planar, Strip};
-
-/// Points drawn per beam element (the minimum is 8).
-pub const POINTS_PER_ELEMENT: usize = 8;
-
-/// The frame names of the URDF.
-pub const BASE: &str = "base_link";
-/// The crank's frame.
-pub const CRANK: &str = "crank_link";
-/// The rod's frame.
-pub const ROD: &str = "rod_link";
-/// The slider's frame.
-pub const SLIDER: &str = "slider_link";
+use crate::scene::{
+    colour, Joints, Pictures, Planar, Strip, BASE_FRAME as BASE, CRANK_FRAME as CRANK,
+    ROD_FRAME as ROD, SLIDER_FRAME as SLIDER,
+};
 
 /// The state of the pictures of a run.
 #[derive(Debug, Clone)]
 pub struct Visuals {
-    geometry: Geometry,
-    deformed: Deformed,
-    scale: f64,
-    rate: f64,
-    /// Index of the last picture sent (floor(t · rate)); None before the first.
-    last: Option<u64>,
-    /// The largest |ε| since the start or the last reset.
-    strain_peak: f64,
-    /// Simulation time of the last state seen (a decrease is a reset).
-    time: f64,
+    pictures: Pictures,
 }
 
 fn header(frame: &str, stamp: Time) -> Header {
@@ -87,24 +69,18 @@ impl Visuals {
     /// The pictures of a run of `params` on a mesh with these nodes.
     pub fn new(params: &Params, nodes: &[NodeInfo]) -> Self {
         Visuals {
-            geometry: Geometry::new(&params.model),
-            deformed: Deformed::new(nodes, POINTS_PER_ELEMENT),
-            scale: params.node.deflection_scale,
-            rate: params.node.visual_rate,
-            last: None,
-            strain_peak: 0.0,
-            time: 0.0,
+            pictures: Pictures::new(
+                &params.model,
+                nodes,
+                params.node.deflection_scale,
+                params.node.visual_rate,
+            ),
         }
-    }
-
-    /// The sizes drawn.
-    pub fn geometry(&self) -> &Geometry {
-        &self.geometry
     }
 
     /// The URDF's moving transforms at `st`.
     pub fn tf(&self, st: &State, stamp: Time) -> TFMessage {
-        let j = Joints::at(st, &self.geometry);
+        let j = Joints::at(st, self.pictures.geometry());
         TFMessage {
             transforms: vec![
                 transform(BASE, CRANK, &j.crank, stamp),
@@ -116,30 +92,14 @@ impl Visuals {
 
     /// Whether a picture is due at `st` (and if so, counts it as sent).
     pub fn due(&mut self, st: &State) -> bool {
-        if st.time < self.time {
-            // A reset: start over.
-            self.last = None;
-            self.strain_peak = 0.0;
-        }
-        self.time = st.time;
-        // The 1e-9 keeps a tick that lands on k / rate from rounding below it.
-        let k = (st.time * self.rate + 1e-9).floor() as u64;
-        if self.last.is_some_and(|l| l >= k) {
-            return false;
-        }
-        self.last = Some(k);
-        true
+        self.pictures.due(st)
     }
 
     /// The markers at `st`.
     pub fn markers(&mut self, st: &State, stamp: Time) -> MarkerArray {
-        let g = self.geometry;
-        self.deformed.update(st, &g, self.scale);
-        let peak = self
-            .strain_peak
-            .max(self.deformed.crank.max_strain())
-            .max(self.deformed.rod.max_strain());
-        self.strain_peak = peak;
+        let peak = self.pictures.draw(st);
+        let g = *self.pictures.geometry();
+        let deformed = self.pictures.deformed();
         let strip = |ns: &str, frame: &str, s: &Strip, z: f64, width: f64| Marker {
             header: header(frame, stamp),
             ns: ns.into(),
@@ -227,13 +187,13 @@ impl Visuals {
                 b: 1.0,
                 a: 1.0,
             },
-            text: label_text(self.scale, peak),
+            text: self.pictures.label(),
             ..Marker::default()
         };
         MarkerArray {
             markers: vec![
-                strip("crank", CRANK, &self.deformed.crank, 0.0, 0.5 * dc),
-                strip("rod", ROD, &self.deformed.rod, g.rod_z, 0.5 * dr),
+                strip("crank", CRANK, &deformed.crank, 0.0, 0.5 * dc),
+                strip("rod", ROD, &deformed.rod, g.rod_z, 0.5 * dr),
                 chord,
                 label,
             ],
@@ -252,14 +212,6 @@ pub fn robot_description(params: &Params, names: &Names) -> StringMsg {
     StringMsg {
         data: urdf(params, &topics),
     }
-}
-
-/// The label: the magnification and the colour scale.
-pub fn label_text(scale: f64, strain_peak: f64) -> String {
-    format!(
-        "elastic deflection x{scale}; colour: |bending strain| 0 to {:.3} micro",
-        strain_peak * 1e6
-    )
 }
 
 #[cfg(test)]
