@@ -1,6 +1,8 @@
-//! Cost of one `Simulator::step`: the paper mesh and refined rod meshes.
+//! Cost of one `Simulator::step`: the paper mesh and refined rod meshes,
+//! in both formulations (`step/n_rod/N`: KED, `step/coupled/N`: coupled).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use flexcrank::model::FormulationKind;
 use flexcrank::{ModelConfig, Simulator};
 use std::hint::black_box;
 
@@ -35,15 +37,23 @@ fn step(c: &mut Criterion) {
         })
     });
     g.throughput(Throughput::Elements(1));
-    for n_rod in [2i64, 8, 32, 128] {
+    for (group, kind, n_rod) in [2i64, 8, 32, 128].into_iter().flat_map(|n| {
+        [
+            ("n_rod", FormulationKind::Ked, n),
+            ("coupled", FormulationKind::Coupled, n),
+        ]
+    }) {
         let cfg = paper
-            .edited(|r| r.mesh.n_rod = n_rod)
+            .edited(|r| {
+                r.mesh.n_rod = n_rod;
+                r.formulation = kind;
+            })
             .expect("a valid mesh");
         let mut sim = Simulator::new(&cfg).expect("refined config");
         for _ in 0..2_000 {
             sim.step(0.0).expect("step");
         }
-        g.bench_with_input(BenchmarkId::new("n_rod", n_rod), &n_rod, |b, _| {
+        g.bench_with_input(BenchmarkId::new(group, n_rod), &n_rod, |b, _| {
             b.iter(|| {
                 if sim.state().time > 1.0 {
                     sim.reset().expect("reset");

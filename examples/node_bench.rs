@@ -16,13 +16,23 @@
 //!    makes the controller read best effort, BENCH_RECORD=DIR records a bag,
 //!    BUSY_WAIT_US=N sets node.busy_wait_us, BENCH_FOXGLOVE=1 serves the
 //!    Foxglove live view with one client subscribed to every channel.
-//! 2. Lockstep with the same controller for 5 s: cycles per second.
+//!    BENCH_VISUALS_DELTA=1 runs it a second time with /tf, the markers
+//!    and the live view off (node.publish_tf false, one picture only) and
+//!    prints the CPU they cost.
+//! 2. Before and after 1, the bare wake-up loop of `examples/wakeup`
+//!    (BENCH_BARE_SECONDS each, default half of SECONDS) on the node's CPUs: the host's
+//!    floor. Prints the node's tick-lateness p99 over the floor's (both the
+//!    median of 1-s periods) and its overruns beside the floor's wake-ups
+//!    more than one period late.
+//! 3. Lockstep with the same controller for 5 s: cycles per second.
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
 use flexcrank::ros::node::make_context;
+use flexcrank::ros::pacer::{measure_wakeups, pin_to};
+use flexcrank::ros::params::Params;
 use flexcrank::ros::topics::reliable;
 use futures::{SinkExt, StreamExt};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
@@ -35,8 +45,8 @@ fn node_exe() -> std::path::PathBuf {
         .join("flexcrank")
 }
 
-fn start(domain: u16, extra: &[&str]) -> Child {
-    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/config/hil.yaml");
+fn start(domain: u16, extra: &[&str], foxglove: bool) -> Child {
+    let cfg = CONFIG;
     let mut args: Vec<String> = vec!["node".into(), "--config".into(), cfg.into()];
     // BENCH_RECORD=DIR: record a bag too (to measure what recording costs).
     if let Ok(dir) = std::env::var("BENCH_RECORD") {
@@ -47,7 +57,7 @@ fn start(domain: u16, extra: &[&str]) -> Child {
         ]);
     }
     // BENCH_FOXGLOVE=1: serve the live view (see foxglove_client).
-    if std::env::var_os("BENCH_FOXGLOVE").is_some() {
+    if foxglove {
         args.extend(["--foxglove".into(), foxglove_address(domain)]);
     }
     args.extend(["--ros-args", "-p", "node.command_timeout:=10.0", "-p"].map(String::from));
@@ -203,20 +213,11 @@ async fn foxglove_client(addr: String, count: std::sync::Arc<std::sync::atomic::
     }
 }
 
-#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
-async fn main() {
-    let seconds: f64 = std::env::args()
-        .nth(1)
-        .and_then(|a| a.parse().ok())
-        .unwrap_or(60.0);
-    if std::env::var("ISOLATED_NET").is_err() && std::env::var("FLEXCRANK_TEST_ISOLATED").is_err() {
-        eprintln!("node_bench: run inside a loopback-only network namespace (../shared/tools/isolated-net)");
-        std::process::exit(2);
-    }
-
-    // 1. Real time.
-    let mut child = start(71, &[]);
-    let ctx = make_context(71, false).unwrap();
+/// Part 1 of the module doc: the node in real time for `seconds`, with
+/// `extra` arguments; prints what it measured.
+async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) -> RealTime {
+    let mut child = start(domain, extra, foxglove);
+    let ctx = make_context(domain, false).unwrap();
     let mut p = peer(&ctx);
     let spinner = p.node.spinner().unwrap();
     let spin = tokio::spawn(async move {
@@ -233,9 +234,9 @@ async fn main() {
         .expect("discovery");
     // The node listens before it joins DDS: after discovery it serves.
     let fox_count = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
-    let fox_task = std::env::var_os("BENCH_FOXGLOVE").map(|_| {
+    let fox_task = foxglove.then(|| {
         tokio::spawn(foxglove_client(
-            foxglove_address(71),
+            foxglove_address(domain),
             std::sync::Arc::clone(&fox_count),
         ))
     });
@@ -333,13 +334,137 @@ async fn main() {
         latencies.len()
     );
     println!("  node CPU: {cpu:.1} % of one core");
-    if std::env::var_os("BENCH_FOXGLOVE").is_some() {
+    if foxglove {
         println!("  Foxglove client: {fox_messages} messages over the measurement");
     }
     println!("  per thread, % of one core: {}", per_thread.join(", "));
+    RealTime {
+        median_p99,
+        overruns,
+        cpu,
+    }
+}
 
-    // 2. Lockstep.
-    let mut child = start(72, &["-p", "node.lockstep:=true"]);
+/// The config every run uses.
+const CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/hil.yaml");
+
+/// What the bare wake-up loop measured.
+struct Floor {
+    /// The median over 1-s periods of each period's p99, µs.
+    p99: f64,
+    /// Wake-ups more than one period late.
+    late: usize,
+}
+
+/// The bare wake-up loop for `seconds` at 1 kHz, on the CPUs the node is
+/// pinned to (node.cpu_affinity of the config, or BENCH_NODE_CPUS).
+fn floor(seconds: u64, cpus: &[usize]) -> Floor {
+    let cpus = cpus.to_vec();
+    let (late_us, _) = std::thread::spawn(move || {
+        if !cpus.is_empty() {
+            pin_to(&cpus).expect("pin the bare loop to the node's CPUs");
+        }
+        measure_wakeups(seconds * 1000, Duration::from_millis(1))
+    })
+    .join()
+    .expect("the bare loop");
+    let mut p99s: Vec<f64> = late_us
+        .chunks(1000)
+        .map(|c| pct(&mut c.to_vec(), 99.0))
+        .collect();
+    Floor {
+        p99: pct(&mut p99s, 50.0),
+        late: late_us.iter().filter(|&&l| l > 1000.0).count(),
+    }
+}
+
+/// The CPUs the node runs on: BENCH_NODE_CPUS (taskset's list, single
+/// ids or ranges a-b), else the config's node.cpu_affinity.
+fn node_cpus() -> Vec<usize> {
+    if let Ok(list) = std::env::var("BENCH_NODE_CPUS") {
+        return list
+            .split(',')
+            .flat_map(|part| {
+                let (a, b) = part.split_once('-').unwrap_or((part, part));
+                let (a, b): (usize, usize) = (a.trim().parse().unwrap(), b.trim().parse().unwrap());
+                a..=b
+            })
+            .collect();
+    }
+    let text = std::fs::read_to_string(CONFIG).expect("config/hil.yaml");
+    let params = Params::from_yaml(&text, "flexcrank").expect("config/hil.yaml");
+    params
+        .node
+        .cpu_affinity
+        .iter()
+        .map(|&c| c as usize)
+        .collect()
+}
+
+/// What a real-time run measured.
+struct RealTime {
+    median_p99: f64,
+    overruns: f64,
+    cpu: f64,
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() {
+    let seconds: f64 = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(60.0);
+    if std::env::var("ISOLATED_NET").is_err() && std::env::var("FLEXCRANK_TEST_ISOLATED").is_err() {
+        eprintln!("node_bench: run inside a loopback-only network namespace (../shared/tools/isolated-net)");
+        std::process::exit(2);
+    }
+    // Half the node's time before and half after: the same time in all, so
+    // that the counts of late wake-ups compare directly.
+    let bare_seconds: u64 = std::env::var("BENCH_BARE_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(((seconds / 2.0).ceil() as u64).max(1));
+    let cpus = node_cpus();
+
+    // 2. The floor before, 1. the node, 2. the floor after.
+    let before = floor(bare_seconds, &cpus);
+    let foxglove = std::env::var_os("BENCH_FOXGLOVE").is_some();
+    let node = real_time(71, &[], foxglove, seconds).await;
+    let after = floor(bare_seconds, &cpus);
+    let bare_p99 = 0.5 * (before.p99 + after.p99);
+    println!(
+        "bare wake-up loop, {bare_seconds} s before and after, CPUs {cpus:?}: p99 per 1-s period median {:.1} µs before, {:.1} µs after; wake-ups more than 1 period late {} before, {} after",
+        before.p99, after.p99, before.late, after.late
+    );
+    println!(
+        "  node over the floor: tick lateness p99 {:.2}x the bare loop's (mean of before and after); overruns {} against the bare loop's {} late wake-ups",
+        node.median_p99 / bare_p99,
+        node.overruns,
+        before.late.max(after.late)
+    );
+    if std::env::var_os("BENCH_VISUALS_DELTA").is_some() {
+        let off = [
+            "-p",
+            "node.publish_tf:=false",
+            "-p",
+            "node.visual_rate:=0.001",
+        ];
+        let bare = real_time(73, &off, false, seconds).await;
+        println!(
+            "  /tf, markers at 30 Hz{}: {:.1} % of one core against {:.1} % without them: +{:.1} points",
+            if foxglove {
+                " and one Foxglove client"
+            } else {
+                ""
+            },
+            node.cpu,
+            bare.cpu,
+            node.cpu - bare.cpu
+        );
+    }
+
+    // 3. Lockstep.
+    let mut child = start(72, &["-p", "node.lockstep:=true"], false);
     let ctx = make_context(72, false).unwrap();
     let p = peer(&ctx);
     let spinner = {

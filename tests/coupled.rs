@@ -342,6 +342,11 @@ fn free_crank_frequencies_equal_the_hand_assembled_model() {
     let cfg = coupled(|_| {});
     let analysis = modal_analysis(&cfg, 0.0).unwrap();
     assert_eq!(analysis.rigid_modes_dropped, 1);
+    // The shapes are over z = (φ, q_crank, q_rod), and named so.
+    assert_eq!(analysis.dof_names[0], "phi");
+    for m in &analysis.modes {
+        assert_eq!(m.shape.len(), analysis.dof_names.len());
+    }
     // Hand assembly: nodes 0 (O), 1 (A), 2, 3 (B); DOFs θ_O, u_A, w_A,
     // θ_A(crank), θ_A(rod), u_2, w_2, θ_2, u_B, θ_B.
     let (c, r) = (&cfg.crank, &cfg.rod);

@@ -112,8 +112,6 @@ pub struct Coupled {
     e: f64,
     law: TorqueLaw,
     load: LoadConfig,
-    /// The rigid mechanism (for a velocity term of Newton's matrix).
-    rigid: crate::mechanism::Mechanism,
     damping: Rayleigh,
     scheme: Newmark,
     dt: f64,
@@ -286,14 +284,6 @@ impl Coupled {
             e: config.slider.offset,
             law: config.applied_law(),
             load: config.load,
-            rigid: crate::mechanism::Mechanism {
-                r: config.crank.length,
-                l: config.rod.length,
-                e: config.slider.offset,
-                crank_line_mass: config.crank.props().line_mass(),
-                rod_line_mass: config.rod.props().line_mass(),
-                slider_mass: config.slider.mass,
-            },
             damping,
             scheme,
             dt,
@@ -423,11 +413,12 @@ impl Coupled {
         let cb = &self.crank.body;
         let qc = self.crank.coords(z);
         let jq = cb.j0 + 2.0 * dot(&cb.j, qc) + quad_mass(cb, qc);
-        // The velocity term of the mechanism's own inertia: ∂(½J′φ̇²)/∂φ̇
-        // = J′φ̇, through φ̇ = ṽ + γΔt φ̈, from the rigid mechanism (the
-        // largest term the elastic invariants leave out: without it one
-        // iteration leaves a bias of ~4e-4 of the step's change in φ̈).
-        let _ = &self.rigid;
+        // The velocity terms (∂res/∂ż γΔt, e.g. the rigid mechanism's
+        // J′φ̇ γΔt) are left out of the matrix: adding J′φ̇ γΔt from the rigid
+        // mechanism alone was tried and slows the contraction (the error
+        // after two iterations grows from ~1e-9 to ~3e-8 of φ at 1 s, n_rod
+        // = 8), since the hub's own velocity terms are not in it. The
+        // residual is exact, so only the rate of convergence is at stake.
         d[0][0] += jq + gdt * self.load.crank_viscous;
         let (pa, va) = (self.hub_at[1] - 1, self.hub_at[2] - 1);
         d[0][1] += cb.s[pa];
@@ -592,7 +583,10 @@ impl Coupled {
             modes: all.into_iter().skip(rigid).collect(),
             rigid_modes_dropped: rigid,
             damping: cfg.rayleigh(),
-            dof_names: c.dof_names.clone(),
+            // The shapes are over z = (φ, q_crank, q_rod).
+            dof_names: std::iter::once("phi".to_string())
+                .chain(c.dof_names.iter().cloned())
+                .collect(),
         })
     }
 
