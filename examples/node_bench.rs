@@ -10,15 +10,16 @@
 //!    60): a ros2-client controller answers every mechanism_state with a
 //!    new command; the command-to-state latency is the wall time from
 //!    publishing a command to receiving the first state that applied it.
-//!    Tick lateness and overruns come from /diagnostics, CPU from
-//!    /proc/PID/stat.
+//!    Tick lateness and overruns come from /diagnostics, CPU from each
+//!    thread's /proc/PID/task/TID/schedstat (the scheduler's run time).
 //!    BENCH_NODE_CPUS=LIST pins the node with taskset, BENCH_BEST_EFFORT=1
 //!    makes the controller read best effort, BENCH_RECORD=DIR records a bag,
 //!    BUSY_WAIT_US=N sets node.busy_wait_us, BENCH_FOXGLOVE=1 serves the
 //!    Foxglove live view with one client subscribed to every channel.
-//!    BENCH_VISUALS_DELTA=1 runs it a second time with /tf, the markers
-//!    and the live view off (node.publish_tf false, one picture only) and
-//!    prints the CPU they cost.
+//!    BENCH_VISUALS_DELTA=N runs it N more times with /tf, the markers and
+//!    the live view off (node.publish_tf false, one picture only),
+//!    alternating with N − 1 more runs with them on, and prints the CPU
+//!    they cost: the median of each on-run against the off-runs beside it.
 //! 2. Before and after 1, the bare wake-up loop of `examples/wakeup`
 //!    (BENCH_BARE_SECONDS each, default half of SECONDS) on the node's CPUs: the host's
 //!    floor. Prints the node's tick-lateness p99 over the floor's (both the
@@ -84,32 +85,35 @@ fn start(domain: u16, extra: &[&str], foxglove: bool) -> Child {
         .expect("start the node (build it first: cargo build --release)")
 }
 
-fn cpu_ticks_of(stat: &str) -> u64 {
-    let s = std::fs::read_to_string(stat).unwrap_or_default();
-    let after = s.rsplit(')').next().unwrap_or("");
-    let f: Vec<&str> = after.split_whitespace().collect();
-    // utime and stime are fields 14 and 15 (1-based), 12 and 13 after the name.
-    f.get(11).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0)
-        + f.get(12).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0)
+/// CPU time of a task in ns: the first field of its schedstat, the
+/// scheduler's exact run time. (utime + stime of /proc/PID/stat are
+/// sampled at the kernel's tick, which aliases with a thread waking at
+/// 1 kHz: they read 30 % low or high from run to run.)
+fn run_ns_of(schedstat: &str) -> u64 {
+    std::fs::read_to_string(schedstat)
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
 }
 
-/// CPU ticks per thread name (threads of one name summed).
-fn thread_ticks(pid: u32) -> std::collections::BTreeMap<String, u64> {
+/// CPU ns per thread name (threads of one name summed).
+fn thread_ns(pid: u32) -> std::collections::BTreeMap<String, u64> {
     let mut out = std::collections::BTreeMap::new();
     let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
         return out;
     };
     for t in tasks.flatten() {
         let name = std::fs::read_to_string(t.path().join("comm")).unwrap_or_default();
-        let tid: u32 = t.file_name().to_string_lossy().parse().unwrap_or(0);
-        let ticks = cpu_ticks_of(&format!("/proc/{pid}/task/{tid}/stat"));
-        *out.entry(name.trim().to_string()).or_insert(0) += ticks;
+        *out.entry(name.trim().to_string()).or_insert(0) +=
+            run_ns_of(&t.path().join("schedstat").to_string_lossy());
     }
     out
 }
 
-fn cpu_ticks(pid: u32) -> u64 {
-    cpu_ticks_of(&format!("/proc/{pid}/stat"))
+/// CPU ns of the whole process: its threads' sum (the process's own
+/// schedstat is its main thread's).
+fn cpu_ns(pid: u32) -> u64 {
+    thread_ns(pid).values().sum()
 }
 
 fn pct(v: &mut [f64], p: f64) -> f64 {
@@ -242,8 +246,8 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     });
     tokio::time::sleep(Duration::from_millis(500)).await;
     let fox0 = fox_count.load(std::sync::atomic::Ordering::Relaxed);
-    let (cpu0, t_cpu0) = (cpu_ticks(child.id()), Instant::now());
-    let threads0 = thread_ticks(child.id());
+    let (cpu0, t_cpu0) = (cpu_ns(child.id()), Instant::now());
+    let threads0 = thread_ns(child.id());
     let rows = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
     let diag_task = {
         let diag = p.diag;
@@ -258,6 +262,7 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
                     value(&d, "overruns"),
                     value(&d, "real_time_factor"),
                     value(&d, "bag_dropped"),
+                    d.status[0].level,
                 ));
             }
         })
@@ -281,20 +286,25 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
             pending.drain(..=i);
         }
         seq += 1;
-        let v = 1e-6 * (seq % 100_000) as f64;
+        // Every command a different value (to find the state that applied
+        // it), alternating in sign so that the crank does not spin up: a
+        // torque of one sign for a minute would reach node.max_speed and
+        // trip the simulation, which then stops solving.
+        let sign = if seq % 2 == 0 { 1.0 } else { -1.0 };
+        let v = sign * 1e-6 * (seq % 100_000) as f64;
         p.cmd.publish(Float64 { data: v }).unwrap();
         pending.push_back((v, Instant::now()));
     }
-    let cpu1 = cpu_ticks(child.id());
-    let threads1 = thread_ticks(child.id());
+    let cpu1 = cpu_ns(child.id());
+    let threads1 = thread_ns(child.id());
     let fox_messages = fox_count.load(std::sync::atomic::Ordering::Relaxed) - fox0;
-    let hz = 100.0; // USER_HZ on Linux
-    let cpu = (cpu1 - cpu0) as f64 / hz / t_cpu0.elapsed().as_secs_f64() * 100.0;
+    let wall_ns = t_cpu0.elapsed().as_secs_f64() * 1e9;
+    let cpu = cpu1.saturating_sub(cpu0) as f64 / wall_ns * 100.0;
     let per_thread: Vec<String> = threads1
         .iter()
         .map(|(name, t1)| {
             let t0 = threads0.get(name).copied().unwrap_or(0);
-            let p = t1.saturating_sub(t0) as f64 / hz / t_cpu0.elapsed().as_secs_f64() * 100.0;
+            let p = t1.saturating_sub(t0) as f64 / wall_ns * 100.0;
             format!("{name} {p:.1}")
         })
         .collect();
@@ -315,6 +325,9 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     let worst_max = rows.iter().map(|r| r.1).fold(0.0f64, f64::max);
     let overruns = rows.last().map_or(f64::NAN, |r| r.2);
     let mut rtf: Vec<f64> = rows.iter().map(|r| r.3).collect();
+    if rows.iter().any(|r| r.5 >= 2) {
+        println!("  WARNING: the node reported ERROR (tripped) during the measurement: the figures below are not those of a running simulation");
+    }
     println!(
         "real time, 1 kHz, {seconds} s, {} diagnostics periods:",
         rows.len()
@@ -442,14 +455,53 @@ async fn main() {
         node.overruns,
         before.late.max(after.late)
     );
-    if std::env::var_os("BENCH_VISUALS_DELTA").is_some() {
+    if let Some(rounds) = std::env::var("BENCH_VISUALS_DELTA")
+        .ok()
+        .map(|v| v.parse::<usize>().unwrap_or(1).max(1))
+    {
+        // This VM's speed drifts by several points of a core between
+        // runs, so the two set-ups alternate (off, on, off, on, ...) and
+        // each on-run is set against the mean of the off-runs beside it.
         let off = [
             "-p",
             "node.publish_tf:=false",
             "-p",
             "node.visual_rate:=0.001",
         ];
-        let bare = real_time(73, &off, false, seconds).await;
+        let mut on_cpu = vec![node.cpu];
+        let mut off_cpu = Vec::new();
+        for k in 0..rounds {
+            off_cpu.push(real_time(73 + 2 * k as u16, &off, false, seconds).await.cpu);
+            if k + 1 < rounds {
+                on_cpu.push(
+                    real_time(74 + 2 * k as u16, &[], foxglove, seconds)
+                        .await
+                        .cpu,
+                );
+            }
+        }
+        // On-run k sits between off-runs k − 1 and k (the first has only
+        // the one after it).
+        let mut deltas: Vec<f64> = on_cpu
+            .iter()
+            .enumerate()
+            .map(|(k, on)| {
+                let before = k.checked_sub(1).map(|i| off_cpu[i]);
+                let after = off_cpu.get(k).copied();
+                let base = match (before, after) {
+                    (Some(b), Some(a)) => 0.5 * (a + b),
+                    (Some(x), None) | (None, Some(x)) => x,
+                    (None, None) => f64::NAN,
+                };
+                on - base
+            })
+            .collect();
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|c| format!("{c:.1}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         println!(
             "  /tf, markers at 30 Hz{}: {:.1} % of one core against {:.1} % without them: +{:.1} points",
             if foxglove {
@@ -457,9 +509,14 @@ async fn main() {
             } else {
                 ""
             },
-            node.cpu,
-            bare.cpu,
-            node.cpu - bare.cpu
+            pct(&mut on_cpu.clone(), 50.0),
+            pct(&mut off_cpu.clone(), 50.0),
+            pct(&mut deltas, 50.0)
+        );
+        println!(
+            "  alternating runs: with {} %, without {} %; median of the paired differences above",
+            list(&on_cpu),
+            list(&off_cpu)
         );
     }
 
