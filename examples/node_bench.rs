@@ -290,7 +290,7 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
         // it), alternating in sign so that the crank does not spin up: a
         // torque of one sign for a minute would reach node.max_speed and
         // trip the simulation, which then stops solving.
-        let sign = if seq % 2 == 0 { 1.0 } else { -1.0 };
+        let sign = if seq.is_multiple_of(2) { 1.0 } else { -1.0 };
         let v = sign * 1e-6 * (seq % 100_000) as f64;
         p.cmd.publish(Float64 { data: v }).unwrap();
         pending.push_back((v, Instant::now()));
