@@ -32,6 +32,10 @@
 //! nothing nobody reads; the server queues each client's messages
 //! (dropping the oldest when a client falls behind), so a slow or vanished
 //! client never delays the caller.
+//!
+//! **One file** because the server, its channels, their schemas and what
+//! each message carries belong to one protocol and are tested together; the
+//! geometry is [`crate::scene`]'s.
 
 use std::net::{IpAddr, SocketAddr};
 use std::sync::atomic::{AtomicU64, Ordering};

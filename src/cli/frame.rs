@@ -29,6 +29,10 @@
 //! cursor at the frame's time. It is drawn from a [`Trace`]: per pixel
 //! column, the smallest and largest value of every solver step there, so
 //! the 238 Hz vibration draws as its true envelope.
+//!
+//! **One file** for one picture: the panel's mapping, the bands of the
+//! links, the joints, the labels and the strip share the frame's layout and
+//! fonts; the GIF around it is `animate`, its colours `palette`.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;

@@ -7,13 +7,16 @@
 //! - [`args`]: `--ros-args`; [`params`]: the parameter-file format and the
 //!   node's settings;
 //! - [`pacer`]: absolute-deadline timing; [`ticker`]: the tick loop;
-//!   [`services`]; [`recorder`]; [`node`]: the node itself.
+//!   [`inputs`]: commands in; [`outputs`]: states out; [`services`];
+//!   [`recorder`]; [`node`]: the node itself, wiring them.
 
 pub mod args;
 pub mod convert;
 pub mod diagnostics;
+pub mod inputs;
 pub mod msgs;
 pub mod node;
+pub mod outputs;
 pub mod pacer;
 pub mod params;
 pub mod recorder;

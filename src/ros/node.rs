@@ -1,29 +1,31 @@
 //! The ROS 2 node: DDS endpoints on tokio, wired to the tick loop.
 //!
-//! Tasks: the command subscriber (checks, saturates, counts, forwards), the
-//! publisher (snapshots to the per-tick topics, /diagnostics), the two
-//! services, and a status logger. The tick loop runs on its own thread
-//! ([`super::ticker`]) and owns the simulator.
+//! Creates every endpoint of the topic table, the recorder and the live
+//! view, starts the tick loop on its own thread ([`super::ticker`], which
+//! owns the simulator), and runs the tasks until a signal: the command
+//! subscribers ([`super::inputs`]), the publisher ([`super::outputs`]),
+//! the two services, and a status logger. Then it takes everything down
+//! in order.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use futures::StreamExt;
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceTypeName};
 
 use super::args::Names;
-use super::convert::{crank_effort, joint_state, mechanism_state, StateContext};
-use super::diagnostics::diagnostics;
+use super::convert::StateContext;
+use super::inputs::{joint_commands, torque_commands, CommandPath};
 use super::msgs::*;
 use super::pacer::{pin_to, AffinityError};
 use super::params::Params;
+use super::outputs::Outputs;
 use super::recorder::{wall_ns, RecordSettings, Recorder};
 use super::services::{ask, serve};
 use super::ticker::{self, Commands, Control, Diag, Output, TickerIo};
-use super::topics::{Direction, Topic, TOPICS};
+use super::topics::{describe, Direction, Topic, TOPICS};
 use super::visuals::{robot_description, Visuals};
 use crate::foxglove::{LiveView, ViewError, ViewSettings};
 use crate::model::StartError;
@@ -158,7 +160,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     let depth = nc.depth();
     // The live view before DDS: an address that cannot be served fails
     // before any DDS traffic.
-    let (view, mut feed) = match foxglove {
+    let (view, feed) = match foxglove {
         None => (None, None),
         Some(addr) => {
             let view_settings = ViewSettings {
@@ -274,35 +276,10 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         nc.command_timeout,
         nc.max_speed
     );
-    let describe = |dir: Direction| {
-        TOPICS
-            .iter()
-            .filter(|s| s.direction == dir && s.enabled(&nc))
-            .map(|s| {
-                format!(
-                    "{} ({}/{}, {}{})",
-                    resolved[&s.topic],
-                    s.package,
-                    s.type_name,
-                    if s.reliable {
-                        "reliable"
-                    } else {
-                        "best effort"
-                    },
-                    if s.transient_local {
-                        ", transient local"
-                    } else {
-                        ""
-                    },
-                )
-            })
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
     log::info!(
         "subscribes {}; publishes {}, keep-last {}; services {} (std_srvs/Trigger), {} (std_srvs/SetBool)",
-        describe(Direction::In),
-        describe(Direction::Out),
+        describe(&resolved, &nc, Direction::In),
+        describe(&resolved, &nc, Direction::Out),
         depth,
         reset_name,
         pause_name
@@ -331,7 +308,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     if let Err(e) = pub_desc.publish(description) {
         log::warn!("cannot publish the robot description: {e:?}");
     }
-    let mut visuals = Visuals::new(&params, sim.node_info());
+    let sim_nodes = sim.node_info().to_vec();
 
     let cx = StateContext {
         dof_names: sim.dof_names().to_vec(),
@@ -342,7 +319,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     let commands = Arc::new(Commands::default());
     let (lock_tx, lock_rx) = std::sync::mpsc::sync_channel::<f64>(1024);
     let (ctl_tx, ctl_rx) = std::sync::mpsc::channel::<Control>();
-    let (out_tx, mut out_rx) = tokio::sync::mpsc::channel::<Output>(256);
+    let (out_tx, out_rx) = tokio::sync::mpsc::channel::<Output>(256);
     let io = TickerIo {
         commands: Arc::clone(&commands),
         lockstep: lock_rx,
@@ -358,116 +335,34 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     )?;
 
     // Commands in: torque_command and joint_commands feed one path.
-    let path = CommandPath {
+    let path = Arc::new(CommandPath {
         counts: Arc::clone(&commands),
         lockstep: nc.lockstep.then_some(lock_tx),
         max_torque: nc.max_torque,
         last_warn: Mutex::new(None),
-    };
-    let path = Arc::new(path);
-    let (cmd_path, cmd_rec) = (Arc::clone(&path), recorder.clone());
-    let cmd_task = async move {
-        let stream = sub_cmd.async_stream();
-        futures::pin_mut!(stream);
-        while let Some(r) = stream.next().await {
-            let Ok((msg, info)) = r else { continue };
-            record_input(
-                &cmd_rec,
-                Topic::TorqueCommand,
-                info.source_timestamp(),
-                &msg,
-            );
-            cmd_path.offer(msg.data, "torque_command");
-        }
-    };
-    let (joint_path, joint_rec) = (Arc::clone(&path), recorder.clone());
-    let joint_task = async move {
-        let stream = sub_joint.async_stream();
-        futures::pin_mut!(stream);
-        let mut last_warn: Option<Instant> = None;
-        while let Some(r) = stream.next().await {
-            let Ok((msg, info)) = r else { continue };
-            record_input(
-                &joint_rec,
-                Topic::JointCommands,
-                info.source_timestamp(),
-                &msg,
-            );
-            let counts = &joint_path.counts;
-            counts.joint_received.fetch_add(1, Ordering::Relaxed);
-            match crank_effort(&msg) {
-                Ok(v) => joint_path.offer(v, "joint_commands"),
-                Err(why) => {
-                    counts.received.fetch_add(1, Ordering::Relaxed);
-                    counts.rejected.fetch_add(1, Ordering::Relaxed);
-                    let n = counts.joint_refused.fetch_add(1, Ordering::Relaxed) + 1;
-                    if last_warn.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
-                        log::warn!(
-                            "refused a joint_commands message: {why} ({n} refused so far); holding the last good command"
-                        );
-                        last_warn = Some(Instant::now());
-                    }
-                }
-            }
-        }
-    };
+    });
+    let cmd_task = torque_commands(sub_cmd, Arc::clone(&path), recorder.clone());
+    let joint_task = joint_commands(sub_joint, path, recorder.clone());
 
     // States out.
-    let source = model.torque.source;
-    let diag_counts = Arc::clone(&commands);
-    let hw_id = names.fqn();
     let last = Arc::new(Mutex::new(None::<Diag>));
-    let last_pub = Arc::clone(&last);
-    let pub_rec = recorder.clone();
-    let pub_task = async move {
-        let record = |topic: Topic, now: u64, msg: &dyn erased::Encode| {
-            if let Some(r) = &pub_rec {
-                msg.record(r, topic.index(), now);
-            }
-        };
-        while let Some(out) = out_rx.recv().await {
-            match out {
-                Output::Tick(snap) => {
-                    let st = &snap.state;
-                    let stamp = Time::from_seconds(st.time);
-                    let js = joint_state(st, stamp);
-                    let ms = mechanism_state(st, snap.status, &snap.message, stamp, &cx);
-                    let now = wall_ns();
-                    if let Some(p) = &pub_clock {
-                        let c = Clock { clock: stamp };
-                        record(Topic::Clock, now, &c);
-                        let _ = p.publish(c);
-                    }
-                    record(Topic::JointStates, now, &js);
-                    record(Topic::MechanismState, now, &ms);
-                    let _ = pub_js.publish(js);
-                    let _ = pub_ms.publish(ms);
-                    if let Some(p) = &pub_tf {
-                        let tf = visuals.tf(st, stamp);
-                        record(Topic::Tf, now, &tf);
-                        let _ = p.publish(tf);
-                    }
-                    if visuals.due(st) {
-                        let m = visuals.markers(st, stamp);
-                        record(Topic::Markers, now, &m);
-                        let _ = pub_markers.publish(m);
-                    }
-                    if let Some(f) = &mut feed {
-                        f.tick(st);
-                    }
-                }
-                Output::Diag(d) => {
-                    let status = pub_rec.as_ref().map(|r| &*r.status);
-                    let msg = diagnostics(&d, &diag_counts, &hw_id, source, status);
-                    record(Topic::Diagnostics, wall_ns(), &msg);
-                    let _ = pub_diag.publish(msg);
-                    if let Ok(mut l) = last_pub.lock() {
-                        *l = Some(*d);
-                    }
-                }
-            }
-        }
+    let outputs = Outputs {
+        joint_states: pub_js,
+        mechanism_state: pub_ms,
+        clock: pub_clock,
+        tf: pub_tf,
+        markers: pub_markers,
+        diagnostics: pub_diag,
+        visuals: Visuals::new(&params, sim_nodes.as_slice()),
+        feed,
+        recorder: recorder.clone(),
+        context: cx,
+        commands: Arc::clone(&commands),
+        hardware_id: names.fqn(),
+        source: model.torque.source,
+        last: Arc::clone(&last),
     };
+    let pub_task = outputs.run(out_rx);
 
     // Services.
     let ctl_reset = ctl_tx.clone();
@@ -596,79 +491,6 @@ impl Endpoints<'_> {
     ) -> Result<ros2_client::Publisher<M>, NodeError> {
         let what = format!("publisher {}", self.resolved[&t]);
         create(&what, node.create_publisher(&self.topics[&t], None))
-    }
-}
-
-/// The one path every torque command takes, whichever topic brought it:
-/// refused if not finite (the last good one holds), saturated to
-/// ±max_torque, then the latest value (real time) or one tick (lockstep).
-struct CommandPath {
-    counts: Arc<Commands>,
-    lockstep: Option<std::sync::mpsc::SyncSender<f64>>,
-    max_torque: f64,
-    last_warn: Mutex<Option<Instant>>,
-}
-
-impl CommandPath {
-    fn offer(&self, v: f64, topic: &str) {
-        let c = &self.counts;
-        c.received.fetch_add(1, Ordering::Relaxed);
-        if !v.is_finite() {
-            let n = c.rejected.fetch_add(1, Ordering::Relaxed) + 1;
-            if let Ok(mut last) = self.last_warn.lock() {
-                if last.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
-                    log::warn!(
-                        "rejected torque command {v} on {topic} (not finite; {n} rejected so far); holding the last good value"
-                    );
-                    *last = Some(Instant::now());
-                }
-            }
-            return;
-        }
-        let clipped = v.clamp(-self.max_torque, self.max_torque);
-        if clipped != v {
-            c.saturated.fetch_add(1, Ordering::Relaxed);
-        }
-        match &self.lockstep {
-            Some(tx) => {
-                if tx.try_send(clipped).is_err() {
-                    c.dropped.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-            None => c.set(clipped),
-        }
-    }
-}
-
-/// Records an incoming message: log time now, publish time the sender's
-/// source timestamp when it has one.
-fn record_input<M: serde::Serialize>(
-    rec: &Option<Recorder>,
-    topic: Topic,
-    source: Option<ros2_client::ROSTime>,
-    msg: &M,
-) {
-    if let Some(rec) = rec {
-        let now = wall_ns();
-        let sent = source.map_or(now, |t| u64::try_from(t.to_nanos()).unwrap_or(now));
-        rec.record(topic.index(), now, sent, msg);
-    }
-}
-
-/// Recording messages of different types through one closure.
-mod erased {
-    use crate::ros::recorder::Recorder;
-
-    /// A message the recorder can serialise.
-    pub trait Encode {
-        /// Records it on `topic` at `now` (log and publish time).
-        fn record(&self, r: &Recorder, topic: usize, now: u64);
-    }
-
-    impl<M: serde::Serialize> Encode for M {
-        fn record(&self, r: &Recorder, topic: usize, now: u64) {
-            r.record(topic, now, now, self);
-        }
     }
 }
 

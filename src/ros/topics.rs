@@ -299,6 +299,38 @@ impl TopicSpec {
     }
 }
 
+/// The log's list of the enabled topics of `dir`: resolved name, type and
+/// QoS.
+pub fn describe(
+    resolved: &std::collections::HashMap<Topic, String>,
+    nc: &NodeConfig,
+    dir: Direction,
+) -> String {
+    TOPICS
+        .iter()
+        .filter(|s| s.direction == dir && s.enabled(nc))
+        .map(|s| {
+            format!(
+                "{} ({}/{}, {}{})",
+                resolved[&s.topic],
+                s.package,
+                s.type_name,
+                if s.reliable {
+                    "reliable"
+                } else {
+                    "best effort"
+                },
+                if s.transient_local {
+                    ", transient local"
+                } else {
+                    ""
+                },
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

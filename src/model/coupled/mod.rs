@@ -25,6 +25,12 @@
 //! iteration. Two iterations by default: one leaves a bias of ~2·10⁻⁵ of
 //! each step's change in φ̈, which over 10⁵ steps shows in φ (~1e-6 rad at
 //! 1 s); two leave ~10⁻⁹.
+//!
+//! **One file** for the step, its residual, its Newton matrix with the
+//! condensation, and the modal linearisation: they share the private state
+//! of [`Coupled`] (z, its rates, the parts' factors, the work vectors), and
+//! split apart they would need that state public. The bodies' kernels and
+//! the joint geometry are in [`body`] and [`hub`].
 
 // Small dense kernels index several arrays with the same offsets.
 #![allow(clippy::needless_range_loop)]

@@ -1,0 +1,105 @@
+//! States out: what the tick loop hands over, published on every output
+//! topic of the table (joint_states, mechanism_state, /clock and /tf every
+//! tick; the markers at the visual rate; /diagnostics once a second), fed
+//! to the Foxglove live view, and recorded with the bytes sent.
+
+use std::sync::{Arc, Mutex};
+
+use super::convert::{joint_state, mechanism_state, StateContext};
+use super::diagnostics::diagnostics;
+use super::msgs::{Clock, DiagnosticArray, JointState, MarkerArray, MechanismState, TFMessage, Time};
+use super::recorder::{wall_ns, Recorder};
+use super::ticker::{Commands, Diag, Output};
+use super::topics::Topic;
+use super::visuals::Visuals;
+use crate::foxglove::Feed;
+use crate::model::TorqueSource;
+
+/// The publishers and what they draw from; [`Outputs::run`] publishes
+/// until the tick loop's channel closes.
+pub struct Outputs {
+    /// joint_states.
+    pub joint_states: ros2_client::Publisher<JointState>,
+    /// mechanism_state.
+    pub mechanism_state: ros2_client::Publisher<MechanismState>,
+    /// /clock, if `node.publish_clock`.
+    pub clock: Option<ros2_client::Publisher<Clock>>,
+    /// /tf, if `node.publish_tf`.
+    pub tf: Option<ros2_client::Publisher<TFMessage>>,
+    /// visualization_marker_array.
+    pub markers: ros2_client::Publisher<MarkerArray>,
+    /// /diagnostics.
+    pub diagnostics: ros2_client::Publisher<DiagnosticArray>,
+    /// The pictures' state.
+    pub visuals: Visuals,
+    /// The Foxglove live view, if served.
+    pub feed: Option<Feed>,
+    /// The bag, if recording.
+    pub recorder: Option<Recorder>,
+    /// What mechanism_state names.
+    pub context: StateContext,
+    /// The command counters /diagnostics reports.
+    pub commands: Arc<Commands>,
+    /// /diagnostics' hardware id (the node's name).
+    pub hardware_id: String,
+    /// The configured torque source.
+    pub source: TorqueSource,
+    /// The last diagnostics period, for the status line.
+    pub last: Arc<Mutex<Option<Diag>>>,
+}
+
+impl Outputs {
+    /// Publishes each output of the tick loop as it comes.
+    pub async fn run(mut self, mut from_ticks: tokio::sync::mpsc::Receiver<Output>) {
+        while let Some(out) = from_ticks.recv().await {
+            match out {
+                Output::Tick(snap) => {
+                    let st = &snap.state;
+                    let stamp = Time::from_seconds(st.time);
+                    let js = joint_state(st, stamp);
+                    let ms = mechanism_state(st, snap.status, &snap.message, stamp, &self.context);
+                    let now = wall_ns();
+                    if let Some(p) = &self.clock {
+                        let c = Clock { clock: stamp };
+                        self.record(Topic::Clock, now, &c);
+                        let _ = p.publish(c);
+                    }
+                    self.record(Topic::JointStates, now, &js);
+                    self.record(Topic::MechanismState, now, &ms);
+                    let _ = self.joint_states.publish(js);
+                    let _ = self.mechanism_state.publish(ms);
+                    if let Some(p) = &self.tf {
+                        let tf = self.visuals.tf(st, stamp);
+                        self.record(Topic::Tf, now, &tf);
+                        let _ = p.publish(tf);
+                    }
+                    if self.visuals.due(st) {
+                        let m = self.visuals.markers(st, stamp);
+                        self.record(Topic::Markers, now, &m);
+                        let _ = self.markers.publish(m);
+                    }
+                    if let Some(f) = &mut self.feed {
+                        f.tick(st);
+                    }
+                }
+                Output::Diag(d) => {
+                    let status = self.recorder.as_ref().map(|r| &*r.status);
+                    let msg =
+                        diagnostics(&d, &self.commands, &self.hardware_id, self.source, status);
+                    self.record(Topic::Diagnostics, wall_ns(), &msg);
+                    let _ = self.diagnostics.publish(msg);
+                    if let Ok(mut l) = self.last.lock() {
+                        *l = Some(*d);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Records a message sent on `topic` at `now` (log and publish time).
+    fn record<M: serde::Serialize>(&self, topic: Topic, now: u64, msg: &M) {
+        if let Some(r) = &self.recorder {
+            r.record(topic.index(), now, now, msg);
+        }
+    }
+}
