@@ -7,7 +7,9 @@ use std::sync::{Arc, Mutex};
 
 use super::convert::{joint_state, mechanism_state, StateContext};
 use super::diagnostics::diagnostics;
-use super::msgs::{Clock, DiagnosticArray, JointState, MarkerArray, MechanismState, TFMessage, Time};
+use super::msgs::{
+    Clock, DiagnosticArray, JointState, MarkerArray, MechanismState, TFMessage, Time,
+};
 use super::recorder::{wall_ns, Recorder};
 use super::ticker::{Commands, Diag, Output};
 use super::topics::Topic;
