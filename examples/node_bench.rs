@@ -110,12 +110,6 @@ fn thread_ns(pid: u32) -> std::collections::BTreeMap<String, u64> {
     out
 }
 
-/// CPU ns of the whole process: its threads' sum (the process's own
-/// schedstat is its main thread's).
-fn cpu_ns(pid: u32) -> u64 {
-    thread_ns(pid).values().sum()
-}
-
 fn pct(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     flexcrank::stats::percentile(v, p)
@@ -246,8 +240,10 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     });
     tokio::time::sleep(Duration::from_millis(500)).await;
     let fox0 = fox_count.load(std::sync::atomic::Ordering::Relaxed);
-    let (cpu0, t_cpu0) = (cpu_ns(child.id()), Instant::now());
-    let threads0 = thread_ns(child.id());
+    let (threads0, t_cpu0) = (thread_ns(child.id()), Instant::now());
+    // The process's CPU: its threads' sum (its own schedstat is its main
+    // thread's).
+    let cpu0: u64 = threads0.values().sum();
     let rows = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
     let diag_task = {
         let diag = p.diag;
@@ -295,8 +291,8 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
         p.cmd.publish(Float64 { data: v }).unwrap();
         pending.push_back((v, Instant::now()));
     }
-    let cpu1 = cpu_ns(child.id());
     let threads1 = thread_ns(child.id());
+    let cpu1: u64 = threads1.values().sum();
     let fox_messages = fox_count.load(std::sync::atomic::Ordering::Relaxed) - fox0;
     let wall_ns = t_cpu0.elapsed().as_secs_f64() * 1e9;
     let cpu = cpu1.saturating_sub(cpu0) as f64 / wall_ns * 100.0;

@@ -81,27 +81,7 @@ fn stiff_limit_follows_the_rigid_equation() {
 /// frames from the state) plus the slider's ½m_s ẋ_B². Independent of the
 /// engine's inertia invariants.
 fn kinetic_energy(cfg: &ModelConfig, z: &[f64], zd: &[f64], s: &State) -> f64 {
-    let gauss = [
-        (-0.906_179_845_938_664, 0.236_926_885_056_189),
-        (-0.538_469_310_105_683, 0.478_628_670_499_366),
-        (0.0, 0.568_888_888_888_889),
-        (0.538_469_310_105_683, 0.478_628_670_499_366),
-        (0.906_179_845_938_664, 0.236_926_885_056_189),
-    ];
-    let shape = |xi: f64, h: f64| {
-        let (x2, x3) = (xi * xi, xi * xi * xi);
-        (
-            [1.0 - xi, 0.0, 0.0, xi, 0.0, 0.0],
-            [
-                0.0,
-                1.0 - 3.0 * x2 + 2.0 * x3,
-                h * (xi - 2.0 * x2 + x3),
-                0.0,
-                3.0 * x2 - 2.0 * x3,
-                h * (x3 - x2),
-            ],
-        )
-    };
+    use flexcrank::fem::beam::{shape, GAUSS_5};
     let (nc, nr) = (cfg.n_crank(), cfg.n_rod());
     // Node (p, v, θ) of both links from z: the crank holds node 0; the rod
     // holds p, v at A and v at B (its chord frame).
@@ -150,8 +130,7 @@ fn kinetic_energy(cfg: &ModelConfig, z: &[f64], zd: &[f64], s: &State) -> f64 {
                 [node(z, e), node(z, e + 1)].concat(),
                 [node(zd, e), node(zd, e + 1)].concat(),
             );
-            for (x, wgt) in gauss {
-                let xi = 0.5 * (x + 1.0);
+            for (xi, wgt) in GAUSS_5 {
                 let (na, nt) = shape(xi, h);
                 let dot =
                     |n: &[f64; 6], v: &[f64]| n.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
@@ -171,7 +150,7 @@ fn kinetic_energy(cfg: &ModelConfig, z: &[f64], zd: &[f64], s: &State) -> f64 {
                     base[0] + ca * loc[0] - sa * loc[1],
                     base[1] + sa * loc[0] + ca * loc[1],
                 ];
-                t += 0.5 * mu * (g[0] * g[0] + g[1] * g[1]) * 0.5 * wgt * h;
+                t += 0.5 * mu * (g[0] * g[0] + g[1] * g[1]) * wgt * h;
             }
         }
     }

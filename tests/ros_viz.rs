@@ -128,6 +128,16 @@ fn check_viz(domain: u16, config: Option<&str>, ked: bool) {
         assert_eq!(v3(&jj["xyz"]), xyz, "{name}");
     }
 
+    // How far the rod's far end may sit from B: round-off in the one-way
+    // model; in the coupled one, the crank tip's deflection (the rod starts
+    // there, off rod_link's origin at the rigid pin).
+    let reach = |s: &Value| {
+        if ked {
+            1e-9
+        } else {
+            coupling_gap(&s["nodes"]) + 1e-12
+        }
+    };
     // yourdfpy's forward kinematics at the published joint values.
     let fk = out["fk"].as_array().unwrap();
     assert!(fk.len() >= 20, "{} states", fk.len());
@@ -136,11 +146,7 @@ fn check_viz(domain: u16, config: Option<&str>, ked: bool) {
         let (o, x) = (v3(&s["rod_origin"]), v3(&s["rod_x_axis"]));
         let far = [o[0] + l * x[0], o[1] + l * x[1], o[2] + l * x[2]];
         let miss = (far[0] - f(&s["slider"])).hypot(far[1] - e).hypot(far[2]);
-        let bound = if ked {
-            1e-9
-        } else {
-            coupling_gap(&s["nodes"]) + 1e-12
-        };
+        let bound = reach(s);
         assert!(
             miss <= bound,
             "rod end misses B by {miss:e} m (bound {bound:e}): {s}"
@@ -199,11 +205,7 @@ fn check_viz(domain: u16, config: Option<&str>, ked: bool) {
         let rod_frame = (pin[0], pin[1], c.2 + rd.2);
         let end = then(rod_frame, [b[0], b[1]]);
         let miss = (end[0] - f(&s["slider"])).hypot(end[1] - e);
-        let bound = if ked {
-            1e-9
-        } else {
-            coupling_gap(&s["nodes"]) + 1e-12
-        };
+        let bound = reach(s);
         assert!(
             miss <= bound,
             "strip end misses B by {miss:e} (bound {bound:e})"

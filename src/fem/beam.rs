@@ -51,6 +51,17 @@ impl BeamProps {
     }
 }
 
+/// The 5-point Gauss-Legendre rule on [0, 1] as (ξ, weight): exact to
+/// degree 9, so exact for every product of eq. 5's shape functions and
+/// their derivatives.
+pub const GAUSS_5: [(f64, f64); 5] = [
+    (0.046_910_077_030_668, 0.118_463_442_528_095),
+    (0.230_765_344_947_158, 0.239_314_335_249_683),
+    (0.5, 0.284_444_444_444_444),
+    (0.769_234_655_052_842, 0.239_314_335_249_683),
+    (0.953_089_922_969_332, 0.118_463_442_528_095),
+];
+
 /// The shape functions of eq. 5 at ξ for an element of length h: axial
 /// row N_a and transverse row N_t, over (p₁, v₁, θ₁, p₂, v₂, θ₂).
 pub fn shape(xi: f64, h: f64) -> (Vec6, Vec6) {
@@ -377,18 +388,10 @@ mod tests {
     fn matrices_equal_shape_function_integrals() {
         let p = rod();
         let l = 0.2;
-        let gauss = [
-            (-0.906_179_845_938_664, 0.236_926_885_056_189),
-            (-0.538_469_310_105_683, 0.478_628_670_499_366),
-            (0.0, 0.568_888_888_888_889),
-            (0.538_469_310_105_683, 0.478_628_670_499_366),
-            (0.906_179_845_938_664, 0.236_926_885_056_189),
-        ];
         let mut k = [[0.0; 6]; 6];
         let mut m = [[0.0; 6]; 6];
-        for (x, w) in gauss {
-            let xi: f64 = 0.5 * (x + 1.0);
-            let wl = 0.5 * w * l;
+        for (xi, w) in GAUSS_5 {
+            let wl = w * l;
             // Row 1 (axial) and row 2 (transverse) of N, eq. 5.
             let na = [1.0 - xi, 0.0, 0.0, xi, 0.0, 0.0];
             let nt = [

@@ -308,7 +308,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     if let Err(e) = pub_desc.publish(description) {
         log::warn!("cannot publish the robot description: {e:?}");
     }
-    let sim_nodes = sim.node_info().to_vec();
+    let visuals = Visuals::new(&params, sim.node_info());
 
     let cx = StateContext {
         dof_names: sim.dof_names().to_vec(),
@@ -353,7 +353,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         tf: pub_tf,
         markers: pub_markers,
         diagnostics: pub_diag,
-        visuals: Visuals::new(&params, sim_nodes.as_slice()),
+        visuals,
         feed,
         recorder: recorder.clone(),
         context: cx,

@@ -31,7 +31,9 @@
 // Small dense kernels index several arrays with the same offsets.
 #![allow(clippy::needless_range_loop)]
 
-use crate::fem::beam::{local_mass, local_stiffness, mul_decoupled, shape, BeamProps, Mat6, Vec6};
+use crate::fem::beam::{
+    local_mass, local_stiffness, mul_decoupled, shape, BeamProps, Mat6, Vec6, GAUSS_5,
+};
 
 /// Which coupling terms the equations keep: all, for the model; switching
 /// one off shows what it does (studies and tests).
@@ -57,15 +59,6 @@ impl Default for Terms {
 
 /// No elastic coordinate (a DOF the frame holds).
 pub const HELD: usize = usize::MAX;
-
-/// The 5-point Gauss-Legendre rule on [0, 1]: exact to degree 9.
-const GAUSS: [(f64, f64); 5] = [
-    (0.046_910_077_030_668, 0.118_463_442_528_095),
-    (0.230_765_344_947_158, 0.239_314_335_249_683),
-    (0.5, 0.284_444_444_444_444),
-    (0.769_234_655_052_842, 0.239_314_335_249_683),
-    (0.953_089_922_969_332, 0.118_463_442_528_095),
-];
 
 /// Element DOFs 1, 2, 4, 5: the bending ones.
 const BEND: [usize; 4] = [1, 2, 4, 5];
@@ -204,7 +197,7 @@ impl Body {
             }
         }
         let mut st_e = [[0.0; 6]; 6];
-        for &(xi, w) in &GAUSS {
+        for &(xi, w) in &GAUSS_5 {
             let (na, nt) = shape(xi, h);
             for i in 0..6 {
                 for j in 0..6 {
@@ -224,7 +217,7 @@ impl Body {
         let (mut s0, mut j0) = (0.0, 0.0);
         for e in 0..elements {
             let xe = h * e as f64;
-            for &(xi, w) in &GAUSS {
+            for &(xi, w) in &GAUSS_5 {
                 let x = xe + h * xi;
                 let dm = w * h * mu;
                 s0 += dm * x;
@@ -524,7 +517,7 @@ mod tests {
         }
         let mut mq = [[0.0; 6]; 6];
         let h = 0.1;
-        for &(xi, w) in &GAUSS {
+        for &(xi, w) in &GAUSS_5 {
             let (na, nt) = shape(xi, h);
             for i in 0..6 {
                 for j in 0..6 {
@@ -548,7 +541,7 @@ mod tests {
         for (a, &i) in BEND.iter().enumerate() {
             for (c, &j) in BEND.iter().enumerate() {
                 let mut g = 0.0;
-                for &(xi, w) in &GAUSS {
+                for &(xi, w) in &GAUSS_5 {
                     let slope =
                         |k: usize| (shape(xi + d, h).1[k] - shape(xi - d, h).1[k]) / (2.0 * d * h);
                     g += w * h * slope(i) * slope(j);
