@@ -185,9 +185,14 @@ fn ros2_control_topic_based_system_drives_the_crank() {
         .unwrap()
         .parse()
         .unwrap();
+    // Every answer of the loop and the three refused messages, at least
+    // (plus whichever start-up kicks got through), counted by a report
+    // the peer waited for.
+    let answers = out["messages"].as_u64().unwrap();
+    assert!(answers > 5000, "the loop ran: {answers} answers");
     assert!(
-        received > 5000,
-        "the loop ran on joint_commands: {received}"
+        received >= answers + 3,
+        "joint_commands received {received}, the peer sent {answers} answers and 3 refused"
     );
     assert!(
         err.contains("refused a joint_commands message"),

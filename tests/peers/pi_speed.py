@@ -149,6 +149,14 @@ if not spin_until(node, lambda: st["phase"] == "run", 30.0):
     emit({"error": f"no loop: phase {st['phase']}"})
     sys.exit(1)
 done = spin_until(node, lambda: st["speeds"] and st["speeds"][-1][0] >= DURATION, 120.0)
+if TOPIC == "joint_commands":
+    # The count the node reports covers every answer once a /diagnostics
+    # report after the last one has come (the reports lag by up to a
+    # period of the node's wall time): wait for that report.
+    def counted():
+        d = st["diag"] or {}
+        return int(d.get("joint_commands_received", 0)) >= st["n"] + len(BAD)
+    spin_until(node, counted, 10.0)
 t_end = st["speeds"][-1][0]
 last = [w for (t, w) in st["speeds"] if t > t_end - 2.0]
 defl = [d[1] for d in st["defl"] if d[0] > t_end - 2.0]
