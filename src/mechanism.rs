@@ -63,6 +63,10 @@ pub struct Mechanism {
     pub slider_mass: f64,
 }
 
+/// How far from a pose's angle [`Mechanism::pose_near`] uses its series,
+/// rad (a step at 5000 rad/s and Δt = 10⁻⁵ s turns the crank 0.05 rad).
+pub const NEAR: f64 = 0.05;
+
 /// The configuration at a crank angle, with the derivatives with respect to φ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose {
@@ -129,12 +133,36 @@ impl Mechanism {
     /// The configuration at crank angle `phi`.
     pub fn pose(&self, phi: f64) -> Pose {
         let (sin_phi, cos_phi) = phi.sin_cos();
+        self.pose_with(phi, sin_phi, cos_phi)
+    }
+
+    /// The configuration at crank angle `phi` near a pose's angle (an RK4
+    /// stage within a step of it): sin φ and cos φ by the angle-addition
+    /// formulas from the pose's, with δ = φ − φ₀'s by its Taylor series,
+    /// which for |δ| ≤ [`NEAR`] is exact to below half an ulp (the first
+    /// term left out, δ⁹/9!, is < 10⁻¹⁷). Farther away, as [`Self::pose`].
+    pub fn pose_near(&self, base: &Pose, phi: f64) -> Pose {
+        let d = phi - base.phi;
+        if d.abs() > NEAR {
+            return self.pose(phi);
+        }
+        let d2 = d * d;
+        let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
+        let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
+        let (s0, c0) = (base.sin_phi, base.cos_phi);
+        self.pose_with(phi, s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+    }
+
+    /// The configuration at crank angle `phi`, given its sine and cosine.
+    pub fn pose_with(&self, phi: f64, sin_phi: f64, cos_phi: f64) -> Pose {
         let (r, l) = (self.r, self.l);
         let sin_psi = (self.e - r * sin_phi) / l;
         let cos_psi = (1.0 - sin_psi * sin_psi).sqrt();
         let lc = l * cos_psi;
-        let psi1 = -r * cos_phi / lc;
-        let psi2 = (r * sin_phi + l * sin_psi * psi1 * psi1) / lc;
+        // One division: the substitutions below multiply by 1 / (l cos ψ).
+        let inv_lc = 1.0 / lc;
+        let psi1 = -r * cos_phi * inv_lc;
+        let psi2 = (r * sin_phi + l * sin_psi * psi1 * psi1) * inv_lc;
         let xb = r * cos_phi + lc;
         let xb1 = -r * sin_phi - l * sin_psi * psi1;
         let xb2 = -r * cos_phi - lc * psi1 * psi1 - l * sin_psi * psi2;
@@ -266,6 +294,38 @@ mod tests {
 
     fn angles() -> impl Iterator<Item = f64> {
         (0..73).map(|k| -7.0 + 0.2 * k as f64)
+    }
+
+    /// `pose_near` against `pose`: every field within a few ulps of the
+    /// direct evaluation (sin and cos of the sum by addition, then the same
+    /// arithmetic), over every crank angle and steps up to NEAR; past NEAR
+    /// it is the direct evaluation itself.
+    #[test]
+    fn pose_near_is_pose_to_round_off() {
+        let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 4.0 * f64::EPSILON * scale;
+        for m in [paper(), offset()] {
+            for phi in angles() {
+                let base = m.pose(phi);
+                for d in [1e-9, -3e-6, 2.5e-4, -0.01, 0.049, NEAR] {
+                    let (want, got) = (m.pose(phi + d), m.pose_near(&base, phi + d));
+                    assert_eq!(got.phi, want.phi);
+                    for (g, w, scale) in [
+                        (got.sin_phi, want.sin_phi, 1.0),
+                        (got.cos_phi, want.cos_phi, 1.0),
+                        (got.sin_psi, want.sin_psi, 1.0),
+                        (got.cos_psi, want.cos_psi, 1.0),
+                        (got.psi1, want.psi1, 1.0),
+                        (got.psi2, want.psi2, 1.0),
+                        (got.xb, want.xb, m.l),
+                        (got.xb1, want.xb1, m.l),
+                        (got.xb2, want.xb2, m.l),
+                    ] {
+                        assert!(close(g, w, scale), "{phi} + {d}: {g} vs {w}");
+                    }
+                }
+                assert_eq!(m.pose_near(&base, phi + 0.06), m.pose(phi + 0.06));
+            }
+        }
     }
 
     /// A + l e(ψ) = B with B on the guide, to round-off (1e-12 m on 0.5 m).

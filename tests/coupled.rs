@@ -157,6 +157,32 @@ fn kinetic_energy(cfg: &ModelConfig, z: &[f64], zd: &[f64], s: &State) -> f64 {
     t + 0.5 * cfg.slider.mass * s.slider_v * s.slider_v
 }
 
+/// The default two Newton iterations solve the discrete equations: φ
+/// after 1 s (the paper's mechanism under its torque law) equals that of
+/// six iterations, converged to round-off, within 1e-11 rad (measured:
+/// 7e-14). The iteration starts from z̈ extrapolated from the last two
+/// steps; from the last z̈ alone, two iterations left ~1e-8 rad.
+#[test]
+fn two_newton_iterations_reach_the_discrete_solution() {
+    let cfg = coupled(|_| {});
+    let phi_after = |iterations: Option<usize>| {
+        let mut engine = Coupled::new(&cfg).unwrap();
+        if let Some(n) = iterations {
+            engine.set_iterations(n);
+        }
+        for n in 1..=100_000u64 {
+            engine.step(n as f64 * cfg.dt, 0.0).unwrap();
+        }
+        engine.coordinates()[0]
+    };
+    let (two, six) = (phi_after(None), phi_after(Some(6)));
+    eprintln!(
+        "φ(1 s): two iterations {two}, six {six}, |Δ| {:.1e} rad",
+        (two - six).abs()
+    );
+    assert!((two - six).abs() < 1e-11, "{two} vs {six}");
+}
+
 /// Free motion from 50 rad/s, no damping, no torque: the total energy,
 /// kinetic plus strain (with the geometric part), is conserved to 1e-6
 /// relative over 1 s. The trapezoidal rule is second order in energy for

@@ -137,6 +137,7 @@ impl SymBand {
     pub fn solve_in_place(&self, x: &mut [f64]) {
         let x = &mut x[..self.n];
         match self.b {
+            3 => solve_fixed::<3>(&self.data, &self.inv_diag, x),
             5 => solve_fixed::<5>(&self.data, &self.inv_diag, x),
             6 => solve_fixed::<6>(&self.data, &self.inv_diag, x),
             b => solve_impl(&self.data, &self.inv_diag, self.n, b, x),
@@ -299,7 +300,7 @@ mod tests {
     /// The band solve against nalgebra's dense LU of the same matrix.
     #[test]
     fn band_cholesky_solves_like_dense_lu() {
-        // Including the fixed-bandwidth kernels (5, 6) with n below and above B.
+        // Including the fixed-bandwidth kernels (3, 5, 6) with n below and above B.
         for (n, b) in [
             (1usize, 0usize),
             (9, 6),
@@ -308,6 +309,7 @@ mod tests {
             (20, 5),
             (3, 5),
             (30, 3),
+            (4, 3),
             (5, 8),
         ] {
             let b: usize = b.min(n - 1);

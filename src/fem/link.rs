@@ -5,9 +5,17 @@
 //! assembled over those sets.
 //!
 //! A link of `n` elements has nodes 0..=n with the local DOFs (p, v, θ)
-//! each (eq. 2), numbered `3·node + component`. Interior DOFs are numbered
-//! in node order, so that their matrix keeps the element's bandwidth
-//! (half bandwidth 5).
+//! each (eq. 2), numbered `3·node + component`. In the link frame the
+//! beam's axial and bending parts do not couple (eq. 5: M_e and K_e are
+//! block diagonal over p and (v, θ)), so the interior DOFs are numbered
+//! axial first (the p's in node order), then bending (the (v, θ) pairs in
+//! node order): the interior matrix is then two decoupled bands, of half
+//! bandwidth 1 and 3, stored as one of half bandwidth 3 instead of 5 for
+//! the node order. The factor keeps the zeros between the two blocks
+//! exactly, which is what [`crate::solver::condensed`] relies on to skip
+//! them. [`LinkLayout::assemble`] takes the half bandwidth from the
+//! matrix it is given, so a matrix that did couple the parts would still
+//! be assembled exactly (into a wider band).
 
 use super::band::SymBand;
 use super::beam::Mat6;
@@ -46,7 +54,8 @@ pub struct LinkLayout {
 /// A link's matrix over its interior and boundary DOFs.
 #[derive(Debug, Clone)]
 pub struct Partitioned {
-    /// Interior × interior, band (half bandwidth 5).
+    /// Interior × interior, band (half bandwidth 3 for a beam, see the
+    /// module documentation).
     pub ii: SymBand,
     /// Interior × boundary, column-major (column j: boundary DOF j).
     pub ib: Vec<f64>,
@@ -57,22 +66,22 @@ pub struct Partitioned {
 impl LinkLayout {
     /// Classifies each local DOF with `kind(node, component)`.
     pub fn new(elements: usize, kind: impl Fn(usize, usize) -> Kind) -> Self {
-        let mut roles = Vec::with_capacity(3 * (elements + 1));
+        let n = 3 * (elements + 1);
+        let mut roles = vec![Role::Fixed; n];
         let (mut interior, mut boundary) = (Vec::new(), Vec::new());
-        for node in 0..=elements {
-            for c in 0..3 {
-                let d = 3 * node + c;
-                roles.push(match kind(node, c) {
-                    Kind::Fixed => Role::Fixed,
-                    Kind::Interior => {
-                        interior.push(d);
-                        Role::Interior(interior.len() - 1)
-                    }
-                    Kind::Boundary => {
-                        boundary.push(d);
-                        Role::Boundary(boundary.len() - 1)
-                    }
-                });
+        for (d, role) in roles.iter_mut().enumerate() {
+            if kind(d / 3, d % 3) == Kind::Boundary {
+                *role = Role::Boundary(boundary.len());
+                boundary.push(d);
+            }
+        }
+        // Interior: the axial DOFs, then the bending ones (module docs).
+        let axial = (0..n).filter(|d| d % 3 == 0);
+        let bending = (0..n).filter(|d| d % 3 != 0);
+        for d in axial.chain(bending) {
+            if kind(d / 3, d % 3) == Kind::Interior {
+                roles[d] = Role::Interior(interior.len());
+                interior.push(d);
             }
         }
         LinkLayout {
@@ -93,12 +102,12 @@ impl LinkLayout {
         self.roles[dof]
     }
 
-    /// Local DOFs of the interior, in order.
+    /// Local DOFs of the interior, in their order (axial, then bending).
     pub fn interior(&self) -> &[usize] {
         &self.interior
     }
 
-    /// Local DOFs of the boundary, in order.
+    /// Local DOFs of the boundary, in node order.
     pub fn boundary(&self) -> &[usize] {
         &self.boundary
     }
@@ -107,7 +116,20 @@ impl LinkLayout {
     /// the link frame) over the roles.
     pub fn assemble(&self, a: &Mat6) -> Partitioned {
         let (ni, nb) = (self.interior.len(), self.boundary.len());
-        let mut ii = SymBand::new(ni, 5.min(ni.saturating_sub(1)));
+        // The half bandwidth: the widest interior pair an element couples.
+        let mut b = 0;
+        for e in 0..self.elements {
+            for (i, ai) in a.iter().enumerate() {
+                for (j, &v) in ai.iter().enumerate() {
+                    if let (Role::Interior(p), Role::Interior(q), true) =
+                        (self.roles[3 * e + i], self.roles[3 * e + j], v != 0.0)
+                    {
+                        b = b.max(p.abs_diff(q));
+                    }
+                }
+            }
+        }
+        let mut ii = SymBand::new(ni, b);
         let mut ib = vec![0.0; ni * nb];
         let mut bb = vec![0.0; nb * nb];
         for e in 0..self.elements {
@@ -166,6 +188,9 @@ mod tests {
         }
         let (ii, bd) = (layout.interior(), layout.boundary());
         assert_eq!((ii.len(), bd.len()), (10, 2));
+        // Axial then bending: the two bands of half bandwidth 1 and 3.
+        assert_eq!(p.ii.half_bandwidth(), 3);
+        assert_eq!(ii[..3], [3, 6, 9]);
         for (pi, &di) in ii.iter().enumerate() {
             for (qi, &dq) in ii.iter().enumerate() {
                 assert_eq!(p.ii.get(pi, qi), dense[di][dq]);

@@ -19,19 +19,47 @@
 //! products and k updates of length n, and the small m × m system. This
 //! module holds the core's part; the formulations assemble the border.
 //! Nothing here allocates after `new`.
+//!
+//! A small core is solved by its inverse, formed once: up to
+//! [`DENSE_MAX`] unknowns, the product E⁻¹ r (n² independent multiply-adds)
+//! is faster than the band substitution, whose rows wait on each other.
+//! Above it the band factor is used, which grows as n.
+//!
+//! A column of E⁻¹U is often zero outside a stretch (where E is block
+//! diagonal and U's column lives in one block: a link's axial joint DOF
+//! never reaches its bending interior, see [`crate::fem::link`]). Each
+//! column's dot product and update run over the stretch of its nonzero
+//! entries only; the entries left out are exact zeros, so the results
+//! are the same numbers.
 
 use crate::fem::band::{NotPositiveDefinite, SymBand};
+
+/// The largest core solved by its dense inverse (see the module
+/// documentation); measured with `cargo bench --bench step`: the inverse
+/// wins clearly at n = 21 (an 8-element rod) and loses at n = 93.
+pub const DENSE_MAX: usize = 48;
+
+/// How the core is solved.
+#[derive(Debug, Clone)]
+enum Core {
+    /// By its band Cholesky factor.
+    Band(SymBand),
+    /// By its inverse (symmetric, n × n), with a work vector.
+    Dense { inv: Vec<f64>, work: Vec<f64> },
+}
 
 /// A factorised constant core E with its coupling columns U.
 #[derive(Debug, Clone)]
 pub struct Condensed {
-    e: SymBand,
+    core: Core,
     n: usize,
     k: usize,
     /// E⁻¹ U, column-major (column j at `j·n ..`).
     einv_u: Vec<f64>,
     /// Γ = Uᵀ E⁻¹ U, row-major k × k.
     gram: Vec<f64>,
+    /// For each column of E⁻¹U, the range holding its nonzero entries.
+    spans: Vec<std::ops::Range<usize>>,
 }
 
 impl Condensed {
@@ -58,20 +86,37 @@ impl Condensed {
                 gram[i * k + j] = dot(&u[i * n..(i + 1) * n], &einv_u[j * n..(j + 1) * n]);
             }
         }
-        // Symmetric in exact arithmetic; make it so in floating point.
-        for i in 0..k {
-            for j in 0..i {
-                let v = 0.5 * (gram[i * k + j] + gram[j * k + i]);
-                gram[i * k + j] = v;
-                gram[j * k + i] = v;
+        symmetrize(&mut gram, k);
+        let core = if n <= DENSE_MAX {
+            let mut inv = vec![0.0; n * n];
+            for (j, col) in inv.chunks_exact_mut(n.max(1)).take(n).enumerate() {
+                col[j] = 1.0;
+                e.solve_in_place(col);
             }
-        }
+            symmetrize(&mut inv, n);
+            Core::Dense {
+                inv,
+                work: vec![0.0; n],
+            }
+        } else {
+            Core::Band(e)
+        };
+        let spans = einv_u
+            .chunks(n.max(1))
+            .take(k)
+            .map(|col| {
+                let first = col.iter().position(|&v| v != 0.0).unwrap_or(0);
+                let last = col.iter().rposition(|&v| v != 0.0).map_or(0, |i| i + 1);
+                first..last.max(first)
+            })
+            .collect();
         Ok(Condensed {
-            e,
+            core,
             n,
             k,
             einv_u,
             gram,
+            spans,
         })
     }
 
@@ -98,21 +143,49 @@ impl Condensed {
 
     /// `t = Uᵀ E⁻¹ r` (= (E⁻¹U)ᵀ r, E being symmetric), k values; then
     /// `r` is overwritten with E⁻¹ r.
-    pub fn solve_core(&self, r: &mut [f64], t: &mut [f64]) {
-        for (j, tj) in t.iter_mut().enumerate().take(self.k) {
-            *tj = dot(self.einv_u(j), r);
+    pub fn solve_core(&mut self, r: &mut [f64], t: &mut [f64]) {
+        for ((j, tj), span) in t.iter_mut().enumerate().zip(&self.spans) {
+            *tj = dot(&self.einv_u(j)[span.clone()], &r[span.clone()]);
         }
-        self.e.solve_in_place(r);
+        match &mut self.core {
+            Core::Band(e) => e.solve_in_place(r),
+            Core::Dense { .. } if self.n == 0 => {}
+            Core::Dense { inv, work } => {
+                // Column by column: each entry's sum in a fixed order, and
+                // the n entries independent of each other.
+                let r = &mut r[..self.n];
+                work.fill(0.0);
+                for (col, &rj) in inv.chunks_exact(self.n).zip(r.iter()) {
+                    for (w, &a) in work.iter_mut().zip(col) {
+                        *w += a * rj;
+                    }
+                }
+                r.copy_from_slice(work);
+            }
+        }
     }
 
     /// `x −= (E⁻¹U) c`, with the k coefficients `c = C y`.
     pub fn back_substitute(&self, x: &mut [f64], c: &[f64]) {
-        for (j, &cj) in c.iter().enumerate().take(self.k) {
+        for ((j, &cj), span) in c.iter().enumerate().zip(&self.spans) {
             if cj != 0.0 {
-                for (xi, ui) in x.iter_mut().zip(self.einv_u(j)) {
+                let col = &self.einv_u(j)[span.clone()];
+                for (xi, ui) in x[span.clone()].iter_mut().zip(col) {
                     *xi -= cj * ui;
                 }
             }
+        }
+    }
+}
+
+/// Makes the row-major n × n `a`, symmetric in exact arithmetic, so in
+/// floating point.
+fn symmetrize(a: &mut [f64], n: usize) {
+    for i in 0..n {
+        for j in 0..i {
+            let v = 0.5 * (a[i * n + j] + a[j * n + i]);
+            a[i * n + j] = v;
+            a[j * n + i] = v;
         }
     }
 }
@@ -128,24 +201,46 @@ mod tests {
     use nalgebra::{DMatrix, DVector};
 
     /// The condensed solve against a dense solve of the whole bordered
-    /// system: a random SPD band core, three columns, a two-unknown border.
+    /// system: a random SPD band core, three columns, a two-unknown border,
+    /// with a core small enough for its inverse and one solved by its band
+    /// factor. The core is two decoupled blocks, and the first column of U
+    /// lives in the first block only, so its E⁻¹U column is zero past it:
+    /// its span is checked and the skipped zeros change nothing.
     #[test]
     fn condensed_solve_equals_the_dense_one() {
-        let (n, b, m) = (12usize, 3usize, 2usize);
+        for n in [12usize, DENSE_MAX + 12] {
+            check_condensed(n);
+        }
+    }
+
+    fn check_condensed(n: usize) {
+        let (b, m) = (3usize, 2usize);
+        let half = n / 2;
         let mut e = SymBand::new(n, b);
         for i in 0..n {
             for j in i.saturating_sub(b)..i {
-                e.add(i, j, ((i * 5 + j * 3) % 7) as f64 / 7.0 - 0.5);
+                if (i < half) == (j < half) {
+                    e.add(i, j, ((i * 5 + j * 3) % 7) as f64 / 7.0 - 0.5);
+                }
             }
             e.add(i, i, 2.0 * b as f64 + 1.0);
         }
         let k = 3;
         let u: Vec<f64> = (0..n * k)
-            .map(|i| ((i * 13) % 11) as f64 / 11.0 - 0.4)
+            .map(|i| {
+                if i >= half && i < n {
+                    0.0
+                } else {
+                    ((i * 13) % 11) as f64 / 11.0 - 0.4
+                }
+            })
             .collect();
         let c = [[0.3, -1.2], [0.8, 0.1], [-0.5, 0.7]]; // k × m
         let d = [[9.0, 0.4], [0.4, 7.0]];
-        let cond = Condensed::new(e.clone(), &u, k).unwrap();
+        let mut cond = Condensed::new(e.clone(), &u, k).unwrap();
+        assert_eq!(cond.spans[0], 0..half, "n {n}");
+        assert_eq!(cond.spans[1], 0..n, "n {n}");
+        assert_eq!(matches!(cond.core, Core::Dense { .. }), n <= DENSE_MAX);
         // Dense bordered matrix [E, UC; (UC)ᵀ, D].
         let ud = DMatrix::from_fn(n, k, |i, j| u[j * n + i]);
         let cd = DMatrix::from_fn(k, m, |i, j| c[i][j]);
@@ -184,10 +279,10 @@ mod tests {
             .collect();
         cond.back_substitute(&mut x, &coef);
         for i in 0..n {
-            assert!((x[i] - want[i]).abs() < 1e-12, "x[{i}]");
+            assert!((x[i] - want[i]).abs() < 1e-12, "n {n}: x[{i}]");
         }
         for a in 0..m {
-            assert!((y[a] - want[n + a]).abs() < 1e-12, "y[{a}]");
+            assert!((y[a] - want[n + a]).abs() < 1e-12, "n {n}: y[{a}]");
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Time integration and modal analysis.
 
 pub mod condensed;
+pub mod dense;
 pub mod modes;
 pub mod newmark;
 pub mod rigid;

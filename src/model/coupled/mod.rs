@@ -22,9 +22,17 @@
 //! rigid-body and hub part with the configuration-independent inertia
 //! couplings (s̄, S̄); the residual is exact, so the iteration converges to
 //! the discrete equations, contracting the error by ~10⁻³ or better per
-//! iteration. Two iterations by default: one leaves a bias of ~2·10⁻⁵ of
-//! each step's change in φ̈, which over 10⁵ steps shows in φ (~1e-6 rad at
-//! 1 s); two leave ~10⁻⁹.
+//! iteration. The iteration starts from z̈ extrapolated linearly from the
+//! last two steps (2z̈ₙ − z̈ₙ₋₁), and takes two iterations by default.
+//! Against the converged discrete solution (six iterations), on the
+//! paper's mechanism with n_rod = 8, φ is then off by ~1e-13 rad at 1 s
+//! and ~1e-10 rad at 2 s; starting from z̈ₙ instead it was ~1e-8 and
+//! ~4e-8 rad. One iteration is not enough: from z̈ₙ it leaves ~6e-7 rad
+//! at 1 s, and from the extrapolation, where the links are stiff (E × 10⁴)
+//! or undamped, the accelerations of their high modes alternate from step
+//! to step, extrapolate badly, and the stiff limit's φ drifts by ~1e-5 rad
+//! and the undamped energy by ~2e-3 over 1 s (the tests in
+//! tests/coupled.rs hold 1e-6 for both).
 //!
 //! **One file** for the step, its residual, its Newton matrix with the
 //! condensation, and the modal linearisation: they share the private state
@@ -52,6 +60,7 @@ use crate::fem::mesh::Link;
 use crate::fem::system::Rayleigh;
 use crate::mechanism::TorqueLaw;
 use crate::solver::condensed::Condensed;
+use crate::solver::dense::ldlt_solve;
 use crate::solver::modes::{natural_modes, ModesError};
 use crate::solver::newmark::{Newmark, StepFailure};
 
@@ -489,7 +498,8 @@ impl Coupled {
             d[0][0] = 1.0;
             s[0] = 0.0;
         }
-        let dxi = solve4(d, s)?;
+        ldlt_solve(&mut d, &mut s)?;
+        let dxi = s;
         for (k, &i) in self.hub_at.iter().enumerate() {
             self.res[i] = dxi[k];
         }
@@ -696,43 +706,6 @@ fn schur(d: &mut [[f64; 4]; 4], s: &mut [f64; 4], cond: &Condensed, c: &[[f64; 4
     }
 }
 
-/// Solves a 4 × 4 symmetric positive definite system.
-fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Result<[f64; 4], NotPositiveDefinite> {
-    for j in 0..4 {
-        let mut dj = a[j][j];
-        for k in 0..j {
-            dj -= a[j][k] * a[j][k];
-        }
-        if !(dj > 0.0 && dj.is_finite()) {
-            return Err(NotPositiveDefinite { row: j, pivot: dj });
-        }
-        let l = dj.sqrt();
-        a[j][j] = l;
-        for i in j + 1..4 {
-            let mut v = a[i][j];
-            for k in 0..j {
-                v -= a[i][k] * a[j][k];
-            }
-            a[i][j] = v / l;
-        }
-    }
-    for i in 0..4 {
-        let mut v = b[i];
-        for k in 0..i {
-            v -= a[i][k] * b[k];
-        }
-        b[i] = v / a[i][i];
-    }
-    for i in (0..4).rev() {
-        let mut v = b[i];
-        for k in i + 1..4 {
-            v -= a[k][i] * b[k];
-        }
-        b[i] = v / a[i][i];
-    }
-    Ok(b)
-}
-
 /// Names of the coordinates and the reported nodes.
 fn names(crank: &Body, rod: &Body, config: &ModelConfig) -> (Vec<String>, Vec<NodeInfo>) {
     let nc = crank.elements;
@@ -855,7 +828,11 @@ impl Formulation for Coupled {
         for i in 0..self.z.len() {
             self.zt[i] = self.z[i] + dt * self.zd[i] + cx * self.zdd[i];
             self.zdt[i] = self.zd[i] + cv * self.zdd[i];
-            self.zddn[i] = self.zdd[i];
+            // Newton starts from the accelerations extrapolated linearly
+            // from the last two steps (see the module documentation).
+            // Newton starts from the accelerations extrapolated linearly
+            // from the last two steps (see the module documentation).
+            self.zddn[i] = 2.0 * self.zdd[i] - self.zdd_prev[i];
         }
 
         let drive = self.options.drive.as_ref().map(|d| d(time));

@@ -252,7 +252,7 @@ impl Formulation for Ked {
         let pose: &Pose = &self.motion.pose;
         let k1 = mech.acceleration(pose, self.omega, model.force(pose, self.omega, command));
         let (phi, omega) = rk4_step(self.phi, self.omega, k1, self.dt, |p, w| {
-            let pose = mech.pose(p);
+            let pose = mech.pose_near(&self.motion.pose, p);
             mech.acceleration(&pose, w, model.force(&pose, w, command))
         });
         if !(phi.is_finite() && omega.is_finite()) {

@@ -23,6 +23,7 @@ use crate::fem::link::{Kind, LinkLayout, Role};
 use crate::fem::mesh::{Link, LinkField, Mesh, FIXED};
 use crate::fem::system::{LinearSystem, Rayleigh};
 use crate::solver::condensed::Condensed;
+use crate::solver::dense::ldlt_solve;
 use crate::solver::newmark::{Newmark, StepFailure};
 
 /// The global joint DOFs the links meet at.
@@ -102,47 +103,6 @@ pub struct CondensedKed {
     an: Vec<f64>,
     dense: [[f64; BORDER]; BORDER],
     rhs: [f64; BORDER],
-}
-
-/// Solves the symmetric positive definite `a x = b` in place (x in `b`)
-/// by Cholesky, overwriting `a`'s lower triangle with the factor.
-fn cholesky_solve(
-    a: &mut [[f64; BORDER]; BORDER],
-    b: &mut [f64; BORDER],
-) -> Result<(), crate::fem::band::NotPositiveDefinite> {
-    for j in 0..BORDER {
-        let mut d = a[j][j];
-        for k in 0..j {
-            d -= a[j][k] * a[j][k];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return Err(crate::fem::band::NotPositiveDefinite { row: j, pivot: d });
-        }
-        let ljj = d.sqrt();
-        a[j][j] = ljj;
-        for i in j + 1..BORDER {
-            let mut v = a[i][j];
-            for k in 0..j {
-                v -= a[i][k] * a[j][k];
-            }
-            a[i][j] = v / ljj;
-        }
-    }
-    for i in 0..BORDER {
-        let mut v = b[i];
-        for k in 0..i {
-            v -= a[i][k] * b[k];
-        }
-        b[i] = v / a[i][i];
-    }
-    for i in (0..BORDER).rev() {
-        let mut v = b[i];
-        for k in i + 1..BORDER {
-            v -= a[k][i] * b[k];
-        }
-        b[i] = v / a[i][i];
-    }
-    Ok(())
 }
 
 fn effective(m: &Mat6, k: &Mat6, cm: f64, ck: f64) -> Mat6 {
@@ -432,7 +392,7 @@ impl CondensedKed {
         self.rhs[u] -=
             self.slider_mass * (slider_acc + self.damping.alpha * self.vt[self.slider_u]);
         self.rhs[u] += slider_force;
-        cholesky_solve(&mut self.dense, &mut self.rhs).map_err(StepFailure::NotPositiveDefinite)?;
+        ldlt_solve(&mut self.dense, &mut self.rhs).map_err(StepFailure::NotPositiveDefinite)?;
         // Accelerations: the border, then each link's interior.
         for (i, &g) in self.border.iter().enumerate() {
             self.an[g] = self.rhs[i];
@@ -443,10 +403,12 @@ impl CondensedKed {
             let (c, sn) = (f.cos, f.sin);
             for (node, dofs) in part.node_dofs.iter().enumerate() {
                 let o = 3 * node;
-                let Role::Interior(p) = part.layout.role(o) else {
+                let [Role::Interior(p), Role::Interior(v), Role::Interior(t)] =
+                    [o, o + 1, o + 2].map(|d| part.layout.role(d))
+                else {
                     continue;
                 };
-                let (ap, av, at) = (part.ri[p], part.ri[p + 1], part.ri[p + 2]);
+                let (ap, av, at) = (part.ri[p], part.ri[v], part.ri[t]);
                 self.an[dofs[0]] = c * ap - sn * av;
                 self.an[dofs[1]] = sn * ap + c * av;
                 self.an[dofs[2]] = at;
