@@ -691,15 +691,23 @@ fn schur(d: &mut [[f64; 4]; 4], s: &mut [f64; 4], cond: &Condensed, c: &[[f64; 4
             s[a] -= c[i][a] * t[i];
         }
     }
-    for i in 0..k {
+    // D −= Cᵀ (Γ C): Γ C first (k × k × 4), then the rows of C that are
+    // not zero (the crank's C is a selection).
+    let mut gc = [[0.0; 4]; 4];
+    for (i, row) in gc.iter_mut().enumerate().take(k) {
         for j in 0..k {
             let g = cond.gram(i, j);
-            for a in 0..4 {
-                let cg = c[i][a] * g;
-                if cg != 0.0 {
-                    for b in 0..4 {
-                        d[a][b] -= cg * c[j][b];
-                    }
+            for b in 0..4 {
+                row[b] += g * c[j][b];
+            }
+        }
+    }
+    for i in 0..k {
+        for a in 0..4 {
+            let ca = c[i][a];
+            if ca != 0.0 {
+                for b in 0..4 {
+                    d[a][b] -= ca * gc[i][b];
                 }
             }
         }
@@ -881,7 +889,8 @@ impl Formulation for Coupled {
         let hub = self.hub_at_state(&self.zn, &self.zdn).map_err(closure)?;
         std::mem::swap(&mut self.z, &mut self.zn);
         std::mem::swap(&mut self.zd, &mut self.zdn);
-        self.zdd_prev.copy_from_slice(&self.zdd);
+        // zdd_prev ← zdd ← zddn, the old zdd_prev becoming the work vector.
+        std::mem::swap(&mut self.zdd_prev, &mut self.zdd);
         std::mem::swap(&mut self.zdd, &mut self.zddn);
         self.hub = hub;
         self.command = command;

@@ -250,7 +250,13 @@ impl Formulation for Ked {
         let model = &self.model;
         let mech = model.mechanism();
         let pose: &Pose = &self.motion.pose;
-        let k1 = mech.acceleration(pose, self.omega, model.force(pose, self.omega, command));
+        // RK4's first slope is the last motion's φ̈ when the command is the
+        // one it was taken under (the same expression: the same bits).
+        let k1 = if command.to_bits() == self.command.to_bits() {
+            self.motion.alpha
+        } else {
+            mech.acceleration(pose, self.omega, model.force(pose, self.omega, command))
+        };
         let (phi, omega) = rk4_step(self.phi, self.omega, k1, self.dt, |p, w| {
             let pose = mech.pose_near(&self.motion.pose, p);
             mech.acceleration(&pose, w, model.force(&pose, w, command))
