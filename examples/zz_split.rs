@@ -22,6 +22,9 @@ fn main() {
             mo = model.motion(phi, omega, 0.0);
             black_box(&mo);
         }
-        println!("rigid step: {:.1} ns  (phi {phi})", t0.elapsed().as_secs_f64() / n as f64 * 1e9);
+        println!(
+            "rigid step: {:.1} ns  (phi {phi})",
+            t0.elapsed().as_secs_f64() / n as f64 * 1e9
+        );
     }
 }

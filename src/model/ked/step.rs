@@ -5,13 +5,15 @@
 //! In a link's frame its element matrices never change; eq. 4 only
 //! rotates them into the global frame. So each link's effective matrix
 //! S = (1 + γΔtα) M + (γΔtβ + β_NΔt²) K is assembled once in its frame and
-//! split into interior DOFs (every DOF of the nodes strictly inside the
-//! link, factorised once) and boundary DOFs (the joint nodes A and B).
-//! Condensing the interior gives each link a constant boundary matrix
-//! Ŝ = S_bb − S_bI S_II⁻¹ S_Ib; a step rotates those into the global joint
-//! DOFs (u_A, w_A, θ_A crank, θ_A rod, u_B, θ_B), adds the slider mass,
-//! solves that 6 × 6 system, and recovers the interior by one
-//! back-substitution. The result is the assembled solve's (the same
+//! split into boundary DOFs, the translations (p, v) of the joint nodes A
+//! and B, and interior DOFs, all the others (factorised once). A joint's
+//! rotation θ is the same number in every frame, and at the pin each link
+//! has its own, so it is interior too: only the translations need the
+//! configuration. Condensing the interior gives each link a constant
+//! boundary matrix Ŝ = S_bb − S_bI S_II⁻¹ S_Ib; a step rotates those into
+//! the global joint DOFs (u_A, w_A, u_B; w_B is held by the guide), adds
+//! the slider mass, solves that 3 × 3 system, and recovers the interior
+//! by one back-substitution. The result is the assembled solve's (the same
 //! linear system, eliminated in another order): equal to round-off, at a
 //! cost linear in the DOFs with no per-step factorisation of the band.
 
@@ -26,8 +28,8 @@ use crate::solver::condensed::Condensed;
 use crate::solver::dense::ldlt_solve;
 use crate::solver::newmark::{Newmark, StepFailure};
 
-/// The global joint DOFs the links meet at.
-const BORDER: usize = 6;
+/// The global joint DOFs the links meet at: u_A, w_A, u_B.
+const BORDER: usize = 3;
 
 /// One link, condensed.
 #[derive(Debug, Clone)]
@@ -43,9 +45,9 @@ struct LinkPart {
     cond: Condensed,
     /// Ŝ = S_bb − Γ, row-major n_b × n_b.
     s_hat: Vec<f64>,
-    /// For each boundary node (3 boundary DOFs p, v, θ in order), the
-    /// border indices of its global (u, w, θ) (`NONE` where held).
-    bnodes: Vec<[usize; 3]>,
+    /// For each boundary node (2 boundary DOFs p, v in order), the
+    /// border indices of its global (u, w) (`NONE` where held).
+    bnodes: Vec<[usize; 2]>,
     /// Scratch: the node vectors βṽ + x̃ and αṽ + ẍ₀, and the residual, in
     /// the link frame (3 per node).
     y: Vec<f64>,
@@ -60,25 +62,20 @@ struct LinkPart {
 /// No border index.
 const NONE: usize = usize::MAX;
 
-/// Q̂ᵀ B Q̂ for a 3 × 3 node block B of link-frame DOFs (p, v, θ), with
-/// Q̂ = [c s 0; −s c 0; 0 0 1] taking global (u, w, θ) to them: 24
-/// multiplications.
+/// Qᵀ B Q for a 2 × 2 node block B of link-frame translations (p, v),
+/// with Q = [c s; −s c] taking global (u, w) to them.
 #[inline]
-fn rotate_block(b: &[f64], nb: usize, c: f64, s: f64) -> [[f64; 3]; 3] {
-    let at = |i: usize, j: usize| b[i * nb + j];
-    // T = B Q̂ (columns), then Q̂ᵀ T (rows).
-    let mut t = [[0.0; 3]; 3];
-    for (i, ti) in t.iter_mut().enumerate() {
-        let (b0, b1) = (at(i, 0), at(i, 1));
-        *ti = [c * b0 - s * b1, s * b0 + c * b1, at(i, 2)];
-    }
-    let mut r = [[0.0; 3]; 3];
-    for j in 0..3 {
-        r[0][j] = c * t[0][j] - s * t[1][j];
-        r[1][j] = s * t[0][j] + c * t[1][j];
-        r[2][j] = t[2][j];
-    }
-    r
+fn rotate_block(b: &[f64], nb: usize, c: f64, s: f64) -> [[f64; 2]; 2] {
+    let (b00, b01, b10, b11) = (b[0], b[1], b[nb], b[nb + 1]);
+    // T = B Q (columns), then Qᵀ T (rows).
+    let t = [
+        [c * b00 - s * b01, s * b00 + c * b01],
+        [c * b10 - s * b11, s * b10 + c * b11],
+    ];
+    [
+        [c * t[0][0] - s * t[1][0], c * t[0][1] - s * t[1][1]],
+        [s * t[0][0] + c * t[1][0], s * t[0][1] + c * t[1][1]],
+    ]
 }
 
 /// The condensed KED integrator: Newmark state (x, v, a) in the global
@@ -136,10 +133,10 @@ impl LinkPart {
             Link::Crank => node == last,
             Link::Rod => node == 0 || node == last,
         };
-        let layout = LinkLayout::new(last, |node, _| {
+        let layout = LinkLayout::new(last, |node, c| {
             if node_dofs[node].iter().all(|&d| d == FIXED) {
                 Kind::Fixed
-            } else if joint(node) {
+            } else if joint(node) && c < 2 {
                 // Both translations of a joint are boundary DOFs, even where
                 // the global w is held (B): they are rotations of (u, w).
                 Kind::Boundary
@@ -156,14 +153,18 @@ impl LinkPart {
                 s_hat[i * nb + j] -= cond.gram(i, j);
             }
         }
-        // Boundary DOFs come in whole nodes (p, v, θ), in node order.
+        // Boundary DOFs come in pairs (p, v) of a node, in node order.
         let bnodes = layout
             .boundary()
-            .chunks_exact(3)
+            .chunks_exact(2)
             .map(|c| {
                 let node = c[0] / 3;
-                debug_assert_eq!(c, [3 * node, 3 * node + 1, 3 * node + 2]);
-                node_dofs[node].map(|g| if g == FIXED { NONE } else { border_of[g] })
+                debug_assert_eq!(c, [3 * node, 3 * node + 1]);
+                let g = |k: usize| match node_dofs[node][k] {
+                    FIXED => NONE,
+                    d => border_of[d],
+                };
+                [g(0), g(1)]
             })
             .collect();
         let n_local = 3 * (last + 1);
@@ -234,21 +235,17 @@ impl LinkPart {
         let nb = self.t.len();
         for (i, gi) in self.bnodes.iter().enumerate() {
             // The condensed boundary residual r_b − S_bI S_II⁻¹ r_I, to global.
-            let o = 3 * i;
+            let o = 2 * i;
             let d = self.layout.boundary();
-            let sv = [
-                self.r[d[o]] - self.t[o],
-                self.r[d[o + 1]] - self.t[o + 1],
-                self.r[d[o + 2]] - self.t[o + 2],
-            ];
-            let g = [c * sv[0] - sn * sv[1], sn * sv[0] + c * sv[1], sv[2]];
+            let sv = [self.r[d[o]] - self.t[o], self.r[d[o + 1]] - self.t[o + 1]];
+            let g = [c * sv[0] - sn * sv[1], sn * sv[0] + c * sv[1]];
             for (&gi, gv) in gi.iter().zip(g) {
                 if gi != NONE {
                     rhs[gi] += gv;
                 }
             }
             for (j, gj) in self.bnodes.iter().enumerate() {
-                let blk = rotate_block(&self.s_hat[(3 * i) * nb + 3 * j..], nb, c, sn);
+                let blk = rotate_block(&self.s_hat[o * nb + 2 * j..], nb, c, sn);
                 for (a, &ga) in gi.iter().enumerate() {
                     if ga == NONE {
                         continue;
@@ -267,10 +264,9 @@ impl LinkPart {
     fn boundary_from(&mut self, c: f64, sn: f64, border: &[f64; BORDER]) {
         for (i, gi) in self.bnodes.iter().enumerate() {
             let get = |g: usize| if g == NONE { 0.0 } else { border[g] };
-            let (u, w, t) = (get(gi[0]), get(gi[1]), get(gi[2]));
-            self.ab[3 * i] = c * u + sn * w;
-            self.ab[3 * i + 1] = -sn * u + c * w;
-            self.ab[3 * i + 2] = t;
+            let (u, w) = (get(gi[0]), get(gi[1]));
+            self.ab[2 * i] = c * u + sn * w;
+            self.ab[2 * i + 1] = -sn * u + c * w;
         }
     }
 }
@@ -290,12 +286,10 @@ impl CondensedKed {
         let ck = scheme.gamma * dt * damping.beta + scheme.beta * dt * dt;
         let n = mesh.n_dof();
         let nodes = mesh.nodes();
-        let (a_c, a_r, b) = (
-            nodes[mesh.rod_start() - 1].dofs,
-            nodes[mesh.rod_start()].dofs,
-            nodes[mesh.rod_end()].dofs,
-        );
-        let border = [a_c[0], a_c[1], a_c[2], a_r[2], b[0], b[2]];
+        let (a, b) = (nodes[mesh.rod_start() - 1].dofs, nodes[mesh.rod_end()].dofs);
+        // The pin: the rod's A has the crank's A translations.
+        debug_assert_eq!(nodes[mesh.rod_start()].dofs[..2], a[..2]);
+        let border = [a[0], a[1], b[0]];
         let mut border_of = vec![NONE; n];
         for (i, &g) in border.iter().enumerate() {
             border_of[g] = i;
@@ -403,15 +397,15 @@ impl CondensedKed {
             let (c, sn) = (f.cos, f.sin);
             for (node, dofs) in part.node_dofs.iter().enumerate() {
                 let o = 3 * node;
-                let [Role::Interior(p), Role::Interior(v), Role::Interior(t)] =
-                    [o, o + 1, o + 2].map(|d| part.layout.role(d))
-                else {
-                    continue;
-                };
-                let (ap, av, at) = (part.ri[p], part.ri[v], part.ri[t]);
-                self.an[dofs[0]] = c * ap - sn * av;
-                self.an[dofs[1]] = sn * ap + c * av;
-                self.an[dofs[2]] = at;
+                let role = |k: usize| part.layout.role(o + k);
+                if let (Role::Interior(p), Role::Interior(v)) = (role(0), role(1)) {
+                    let (ap, av) = (part.ri[p], part.ri[v]);
+                    self.an[dofs[0]] = c * ap - sn * av;
+                    self.an[dofs[1]] = sn * ap + c * av;
+                }
+                if let Role::Interior(t) = role(2) {
+                    self.an[dofs[2]] = part.ri[t];
+                }
             }
         }
         let (bx, gv) = (beta * dt * dt, gamma * dt);
