@@ -36,7 +36,7 @@ use crate::fem::band::{NotPositiveDefinite, SymBand};
 
 /// The largest core solved by its dense inverse (see the module
 /// documentation). Measured on KED steps (2026-12-15): the inverse is
-/// ~15 % faster at n = 21 (an 8-element rod), ~8 % at n = 45 (16
+/// ~12 % faster at n = 21 (an 8-element rod), ~8 % at n = 45 (16
 /// elements), and 43 % slower at n = 93 (32 elements; `cargo bench
 /// --bench step`, 3.93 against 2.75 µs).
 pub const DENSE_MAX: usize = 48;
