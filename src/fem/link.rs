@@ -136,7 +136,11 @@ impl LinkLayout {
             for (i, ai) in a.iter().enumerate() {
                 for (j, &v) in ai.iter().enumerate() {
                     match (self.roles[3 * e + i], self.roles[3 * e + j]) {
-                        (Role::Interior(p), Role::Interior(q)) if q <= p => ii.add(p, q, v),
+                        // Exact zeros may lie outside the band (between the
+                        // axial and bending blocks): nothing to add there.
+                        (Role::Interior(p), Role::Interior(q)) if q <= p && v != 0.0 => {
+                            ii.add(p, q, v)
+                        }
                         (Role::Interior(p), Role::Boundary(q)) => ib[q * ni + p] += v,
                         (Role::Boundary(p), Role::Boundary(q)) => bb[p * nb + q] += v,
                         _ => {}
