@@ -154,7 +154,7 @@ impl Mechanism {
     }
 
     /// The configuration at crank angle `phi`, given its sine and cosine.
-    pub fn pose_with(&self, phi: f64, sin_phi: f64, cos_phi: f64) -> Pose {
+    fn pose_with(&self, phi: f64, sin_phi: f64, cos_phi: f64) -> Pose {
         let (r, l) = (self.r, self.l);
         let sin_psi = (self.e - r * sin_phi) / l;
         let cos_psi = (1.0 - sin_psi * sin_psi).sqrt();

@@ -103,10 +103,9 @@ impl Condensed {
         } else {
             Core::Band(e)
         };
-        let spans = einv_u
-            .chunks(n.max(1))
-            .take(k)
-            .map(|col| {
+        let spans = (0..k)
+            .map(|j| {
+                let col = &einv_u[j * n..(j + 1) * n];
                 let first = col.iter().position(|&v| v != 0.0).unwrap_or(0);
                 let last = col.iter().rposition(|&v| v != 0.0).map_or(0, |i| i + 1);
                 first..last.max(first)
@@ -151,13 +150,12 @@ impl Condensed {
         }
         match &mut self.core {
             Core::Band(e) => e.solve_in_place(r),
-            Core::Dense { .. } if self.n == 0 => {}
             Core::Dense { inv, work } => {
                 // Column by column: each entry's sum in a fixed order, and
                 // the n entries independent of each other.
                 let r = &mut r[..self.n];
                 work.fill(0.0);
-                for (col, &rj) in inv.chunks_exact(self.n).zip(r.iter()) {
+                for (col, &rj) in inv.chunks_exact(self.n.max(1)).zip(r.iter()) {
                     for (w, &a) in work.iter_mut().zip(col) {
                         *w += a * rj;
                     }
@@ -213,6 +211,21 @@ mod tests {
         for n in [12usize, DENSE_MAX + 12] {
             check_condensed(n);
         }
+    }
+
+    /// A core of dimension 0 (a link with no interior): Γ = 0, t = 0.
+    #[test]
+    fn empty_core_condenses_to_nothing() {
+        let mut cond = Condensed::new(SymBand::new(0, 0), &[], 2).unwrap();
+        assert_eq!(cond.spans, [0..0, 0..0]);
+        assert_eq!(
+            [cond.gram(0, 0), cond.gram(1, 0), cond.gram(1, 1)],
+            [0.0; 3]
+        );
+        let mut t = [7.0, 7.0];
+        cond.solve_core(&mut [], &mut t);
+        assert_eq!(t, [0.0, 0.0]);
+        cond.back_substitute(&mut [], &[1.0, 2.0]);
     }
 
     fn check_condensed(n: usize) {
