@@ -157,30 +157,62 @@ fn kinetic_energy(cfg: &ModelConfig, z: &[f64], zd: &[f64], s: &State) -> f64 {
     t + 0.5 * cfg.slider.mass * s.slider_v * s.slider_v
 }
 
-/// The default two Newton iterations solve the discrete equations: φ
-/// after 1 s (the paper's mechanism under its torque law) equals that of
-/// six iterations, converged to round-off, within 1e-11 rad (measured:
-/// 7e-14). The iteration starts from z̈ extrapolated from the last two
-/// steps; from the last z̈ alone, two iterations left ~1e-8 rad.
+/// The default Newton iteration (stopping at tolerance 1e-9 of the largest
+/// acceleration, at most 4 iterations) solves the discrete equations: φ
+/// after 1 s equals that of six iterations every step, converged to
+/// round-off, within 1e-7 rad, on the paper's mechanism and on its links
+/// stiffened by 10⁴ (their high modes ring at the start). The bound: the
+/// rule leaves at most 1e-9 × max|z̈| (~1e-6 rad/s² here) per step, which
+/// moves φ by at most γΔt·1e-6·(1 s)² ≈ 5e-12 × 10⁵ steps ≈ 3e-7 rad if
+/// every step's remainder added up; measured ~6e-9 rad, ~1 % of the
+/// trapezoidal rule's own phase error (5e-7 rad, see the stiff limit). It
+/// takes one iteration in most steps: fewer than 1.2 per step on average
+/// (measured 1.10 and 1.06 with n_rod = 2 and 8), and fewer than 1.8 on the
+/// stiff links. A fixed two iterations (tolerance 0) stay within 1e-11 rad
+/// of the converged solution (measured ~1e-12).
 #[test]
-fn two_newton_iterations_reach_the_discrete_solution() {
-    let cfg = coupled(|_| {});
-    let phi_after = |iterations: Option<usize>| {
-        let mut engine = Coupled::new(&cfg).unwrap();
-        if let Some(n) = iterations {
-            engine.set_iterations(n);
-        }
-        for n in 1..=100_000u64 {
-            engine.step(n as f64 * cfg.dt, 0.0).unwrap();
-        }
-        engine.coordinates()[0]
+fn newton_tolerance_reaches_the_discrete_solution() {
+    let stiff = |r: &mut RawModel| {
+        r.crank.youngs_modulus *= 1e4;
+        r.rod.youngs_modulus *= 1e4;
     };
-    let (two, six) = (phi_after(None), phi_after(Some(6)));
-    eprintln!(
-        "φ(1 s): two iterations {two}, six {six}, |Δ| {:.1e} rad",
-        (two - six).abs()
-    );
-    assert!((two - six).abs() < 1e-11, "{two} vs {six}");
+    let cases: [(&str, ModelConfig, f64); 3] = [
+        ("paper", coupled(|_| {}), 1.3),
+        ("n_rod 8", coupled(|r| r.mesh.n_rod = 8), 1.3),
+        ("stiff", coupled(stiff), 1.8),
+    ];
+    for (name, cfg, most_per_step) in cases {
+        let phi_after = |newton: Option<(usize, f64)>| {
+            let mut engine = Coupled::new(&cfg).unwrap();
+            if let Some((n, tol)) = newton {
+                engine.set_newton(n, tol);
+            }
+            let steps = 100_000u64;
+            for n in 1..=steps {
+                engine.step(n as f64 * cfg.dt, 0.0).unwrap();
+            }
+            (
+                engine.coordinates()[0],
+                engine.iterations_taken() as f64 / steps as f64,
+            )
+        };
+        let (default, per_step) = phi_after(None);
+        let (two, _) = phi_after(Some((2, 0.0)));
+        let (six, _) = phi_after(Some((6, 0.0)));
+        eprintln!(
+            "{name}: φ(1 s) {six}; default off by {:.1e} rad at {per_step:.3} iterations per step, two by {:.1e}",
+            (default - six).abs(),
+            (two - six).abs()
+        );
+        assert!((default - six).abs() < 1e-7, "{name}: {default} vs {six}");
+        assert!(
+            per_step < most_per_step,
+            "{name}: {per_step} iterations per step"
+        );
+        if name != "stiff" {
+            assert!((two - six).abs() < 1e-11, "{name}: {two} vs {six}");
+        }
+    }
 }
 
 /// Free motion from 50 rad/s, no damping, no torque: the total energy,

@@ -23,7 +23,9 @@
 //! A small core is solved by its inverse, formed once: up to
 //! [`DENSE_MAX`] unknowns, the product E⁻¹ r (n² independent multiply-adds)
 //! is faster than the band substitution, whose rows wait on each other.
-//! Above it the band factor is used, which grows as n.
+//! Above it the band factor is used, which grows as n. A link's core is
+//! block diagonal (axial, then bending), and so is its inverse: each
+//! column of the inverse is used over its block only.
 //!
 //! A column of E⁻¹U is often zero outside a stretch (where E is block
 //! diagonal and U's column lives in one block: a link's axial joint DOF
@@ -46,8 +48,13 @@ pub const DENSE_MAX: usize = 48;
 enum Core {
     /// By its band Cholesky factor.
     Band(SymBand),
-    /// By its inverse (symmetric, n × n), with a work vector.
-    Dense { inv: Vec<f64>, work: Vec<f64> },
+    /// By its inverse (symmetric, n × n), with a work vector and, per
+    /// column, the range of its nonzero entries.
+    Dense {
+        inv: Vec<f64>,
+        work: Vec<f64>,
+        spans: Vec<std::ops::Range<usize>>,
+    },
 }
 
 /// A factorised constant core E with its coupling columns U.
@@ -97,6 +104,7 @@ impl Condensed {
             }
             symmetrize(&mut inv, n);
             Core::Dense {
+                spans: inv.chunks_exact(n.max(1)).take(n).map(nonzero).collect(),
                 inv,
                 work: vec![0.0; n],
             }
@@ -104,12 +112,7 @@ impl Condensed {
             Core::Band(e)
         };
         let spans = (0..k)
-            .map(|j| {
-                let col = &einv_u[j * n..(j + 1) * n];
-                let first = col.iter().position(|&v| v != 0.0).unwrap_or(0);
-                let last = col.iter().rposition(|&v| v != 0.0).map_or(0, |i| i + 1);
-                first..last.max(first)
-            })
+            .map(|j| nonzero(&einv_u[j * n..(j + 1) * n]))
             .collect();
         Ok(Condensed {
             core,
@@ -150,13 +153,16 @@ impl Condensed {
         }
         match &mut self.core {
             Core::Band(e) => e.solve_in_place(r),
-            Core::Dense { inv, work } => {
+            Core::Dense { inv, work, spans } => {
                 // Column by column: each entry's sum in a fixed order, and
-                // the n entries independent of each other.
+                // the n entries independent of each other. A column is used
+                // over its nonzero stretch only (a block-diagonal core has a
+                // block-diagonal inverse): the terms left out are exact
+                // zeros, so each sum is the same number.
                 let r = &mut r[..self.n];
                 work.fill(0.0);
-                for (col, &rj) in inv.chunks_exact(self.n.max(1)).zip(r.iter()) {
-                    for (w, &a) in work.iter_mut().zip(col) {
+                for ((col, &rj), span) in inv.chunks_exact(self.n.max(1)).zip(r.iter()).zip(spans) {
+                    for (w, &a) in work[span.clone()].iter_mut().zip(&col[span.clone()]) {
                         *w += a * rj;
                     }
                 }
@@ -176,6 +182,13 @@ impl Condensed {
             }
         }
     }
+}
+
+/// The range of a column's nonzero entries (an empty range at 0 if none).
+fn nonzero(col: &[f64]) -> std::ops::Range<usize> {
+    let first = col.iter().position(|&v| v != 0.0).unwrap_or(0);
+    let last = col.iter().rposition(|&v| v != 0.0).map_or(0, |i| i + 1);
+    first..last.max(first)
 }
 
 /// Makes the row-major n × n `a`, symmetric in exact arithmetic, so in
@@ -255,7 +268,15 @@ mod tests {
         let mut cond = Condensed::new(e.clone(), &u, k).unwrap();
         assert_eq!(cond.spans[0], 0..half, "n {n}");
         assert_eq!(cond.spans[1], 0..n, "n {n}");
-        assert_eq!(matches!(cond.core, Core::Dense { .. }), n <= DENSE_MAX);
+        match &cond.core {
+            Core::Dense { spans, .. } => {
+                assert!(n <= DENSE_MAX);
+                // The inverse of the two-block core is two blocks.
+                assert_eq!(spans[0], 0..half, "n {n}");
+                assert_eq!(spans[n - 1], half..n, "n {n}");
+            }
+            Core::Band(_) => assert!(n > DENSE_MAX),
+        }
         // Dense bordered matrix [E, UC; (UC)ᵀ, D].
         let ud = DMatrix::from_fn(n, k, |i, j| u[j * n + i]);
         let cd = DMatrix::from_fn(k, m, |i, j| c[i][j]);

@@ -22,17 +22,25 @@
 //! rigid-body and hub part with the configuration-independent inertia
 //! couplings (s̄, S̄); the residual is exact, so the iteration converges to
 //! the discrete equations, contracting the error by ~10⁻³ or better per
-//! iteration. The iteration starts from z̈ extrapolated linearly from the
-//! last two steps (2z̈ₙ − z̈ₙ₋₁), and takes two iterations by default.
-//! Against the converged discrete solution (six iterations), on the
-//! paper's mechanism with n_rod = 8, φ is then off by ~1e-13 rad at 1 s
-//! and ~1e-10 rad at 2 s; starting from z̈ₙ instead it was ~1e-8 and
-//! ~4e-8 rad. One iteration is not enough: from z̈ₙ it leaves ~6e-7 rad
-//! at 1 s, and from the extrapolation, where the links are stiff (E × 10⁴)
+//! iteration (measured 10⁻⁵–10⁻⁴ on the paper's mechanism). The iteration
+//! starts from z̈ extrapolated linearly from the last two steps
+//! (2z̈ₙ − z̈ₙ₋₁) and stops, as a simplified Newton method does (Hairer and
+//! Wanner's stopping rule), when the corrections still to come,
+//! θ/(1 − θ)‖Δ‖∞ at the last measured contraction θ = ‖Δ₂‖/‖Δ₁‖, are at
+//! most [`TOLERANCE`] × max(‖z̈‖∞, 1), or after [`MAX_ITERATIONS`]. θ is
+//! measured whenever a step takes a second iteration, and at least every
+//! 100 steps. On the paper's mechanism a step then takes 1.15 iterations
+//! on average (1.19 with n_rod = 8), and φ after 1 s is within ~6e-9 rad
+//! of the converged discrete solution (six iterations every step), ~1 % of
+//! the trapezoidal rule's own phase error; the stiff links (E × 10⁴), whose
+//! high modes ring at the start, take 1.6. A fixed count is
+//! [`Options::tolerance`] = 0: two iterations then leave ~1e-13 rad at 1 s.
+//! One iteration in every step is not enough: where the links are stiff
 //! or undamped, the accelerations of their high modes alternate from step
 //! to step, extrapolate badly, and the stiff limit's φ drifts by ~1e-5 rad
 //! and the undamped energy by ~2e-3 over 1 s (the tests in
-//! tests/coupled.rs hold 1e-6 for both).
+//! tests/coupled.rs hold 1e-6 for both); the stopping rule sees those
+//! corrections and iterates.
 //!
 //! **One file** for the step, its residual, its Newton matrix with the
 //! condensation, and the modal linearisation: they share the private state
@@ -71,8 +79,13 @@ pub type Drive = std::sync::Arc<dyn Fn(f64) -> (f64, f64, f64) + Send + Sync>;
 /// How the coupled engine runs (the defaults are the model).
 #[derive(Clone)]
 pub struct Options {
-    /// Newton iterations per step (≥ 1).
+    /// The most Newton iterations a step takes (≥ 1).
     pub iterations: usize,
+    /// Newton stops when the correction still to come, estimated from the
+    /// measured contraction, is at most `tolerance` × max(‖z̈‖∞, 1) (SI
+    /// units); 0 takes `iterations` every step (see the module
+    /// documentation).
+    pub tolerance: f64,
     /// The coupling terms kept.
     pub terms: Terms,
     /// A prescribed crank motion (the KED assumption), or `None`: the drive
@@ -84,6 +97,7 @@ impl std::fmt::Debug for Options {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Options")
             .field("iterations", &self.iterations)
+            .field("tolerance", &self.tolerance)
             .field("terms", &self.terms)
             .field("drive", &self.drive.as_ref().map(|_| "prescribed"))
             .finish()
@@ -93,12 +107,26 @@ impl std::fmt::Debug for Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            iterations: 2,
+            iterations: MAX_ITERATIONS,
+            tolerance: TOLERANCE,
             terms: Terms::default(),
             drive: None,
         }
     }
 }
+
+/// The default most Newton iterations per step: the stiff links' start
+/// (E × 10⁴) takes four while its high modes settle, the paper's
+/// mechanism one or two.
+pub const MAX_ITERATIONS: usize = 4;
+
+/// The default Newton tolerance, relative to the largest acceleration (see
+/// the module documentation for what it leaves in φ).
+pub const TOLERANCE: f64 = 1e-9;
+
+/// A step re-measures the contraction with a second iteration at least
+/// this often.
+const THETA_AGE: u32 = 100;
 
 /// One link: its body, its interior condensation, its coordinates' place.
 #[derive(Debug, Clone)]
@@ -151,6 +179,12 @@ pub struct Coupled {
     command: f64,
     time: f64,
     hub: Hub,
+    /// The Newton contraction last measured, ‖Δ₂‖/‖Δ₁‖, and the steps
+    /// since; 1 until measured (a step then takes two iterations at least).
+    theta: f64,
+    theta_age: u32,
+    /// Newton iterations taken since the start.
+    iterations_taken: u64,
     dof_names: Vec<String>,
     node_info: Vec<NodeInfo>,
 }
@@ -322,6 +356,9 @@ impl Coupled {
             command: 0.0,
             time: 0.0,
             hub: Hub::default(),
+            theta: 1.0,
+            theta_age: 0,
+            iterations_taken: 0,
             dof_names,
             node_info,
         };
@@ -611,9 +648,16 @@ impl Coupled {
         &self.zdd
     }
 
-    /// Sets the Newton iterations per step (≥ 1).
-    pub fn set_iterations(&mut self, n: usize) {
+    /// Sets the most Newton iterations per step (≥ 1) and the tolerance
+    /// (0: always `n`).
+    pub fn set_newton(&mut self, n: usize, tolerance: f64) {
         self.options.iterations = n.max(1);
+        self.options.tolerance = tolerance.max(0.0);
+    }
+
+    /// Newton iterations taken since the start (or the last reset).
+    pub fn iterations_taken(&self) -> u64 {
+        self.iterations_taken
     }
 
     /// The generalized coordinates z = (φ, q_crank, q_rod).
@@ -775,6 +819,9 @@ impl Formulation for Coupled {
         self.zd[0] = self.initial.1;
         self.command = 0.0;
         self.time = 0.0;
+        self.theta = 1.0;
+        self.theta_age = 0;
+        self.iterations_taken = 0;
         if let Some(drive) = &self.options.drive {
             let (p, w, _) = drive(0.0);
             self.z[0] = p;
@@ -838,8 +885,6 @@ impl Formulation for Coupled {
             self.zdt[i] = self.zd[i] + cv * self.zdd[i];
             // Newton starts from the accelerations extrapolated linearly
             // from the last two steps (see the module documentation).
-            // Newton starts from the accelerations extrapolated linearly
-            // from the last two steps (see the module documentation).
             self.zddn[i] = 2.0 * self.zdd[i] - self.zdd_prev[i];
         }
 
@@ -860,15 +905,44 @@ impl Formulation for Coupled {
             phi: f64::NAN,
             omega: f64::NAN,
         };
-        for _ in 0..self.options.iterations.max(1) {
+        let (most, tol) = (self.options.iterations.max(1), self.options.tolerance);
+        // A measurement is due: take a second iteration whatever the first.
+        let due = self.theta_age >= THETA_AGE;
+        let mut last = f64::NAN;
+        for k in 0..most {
             let hub = self.residual(Which::New, command).map_err(closure)?;
             self.correct(&hub)
                 .map_err(|e| fail(StepFailure::NotPositiveDefinite(e)))?;
+            let (mut size, mut scale) = (0.0f64, 1.0f64);
             for i in 0..self.z.len() {
                 self.zddn[i] += self.res[i];
+                size = size.max(self.res[i].abs());
+                scale = scale.max(self.zddn[i].abs());
             }
             update(self);
+            self.iterations_taken += 1;
+            if tol == 0.0 {
+                continue;
+            }
+            if size == 0.0 {
+                break;
+            }
+            if k > 0 {
+                self.theta = size / last;
+                self.theta_age = 0;
+            } else if due {
+                last = size;
+                continue;
+            }
+            last = size;
+            // The corrections still to come sum to θ/(1 − θ) ‖Δ‖ at
+            // contraction θ.
+            let theta = self.theta;
+            if theta < 1.0 && theta * size <= (1.0 - theta) * tol * scale {
+                break;
+            }
         }
+        self.theta_age = self.theta_age.saturating_add(1);
         let finite = self
             .zn
             .iter()
