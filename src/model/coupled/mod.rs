@@ -27,7 +27,8 @@
 //! (2z̈ₙ − z̈ₙ₋₁) and stops, as a simplified Newton method does (Hairer and
 //! Wanner's stopping rule), when the corrections still to come,
 //! θ/(1 − θ)‖Δ‖∞ at the last measured contraction θ = ‖Δ₂‖/‖Δ₁‖, are at
-//! most [`TOLERANCE`] × max(‖z̈‖∞, 1), or after [`MAX_ITERATIONS`]. θ is
+//! most [`TOLERANCE`] × max(‖z̈ₙ‖∞, 1) (the last step's accelerations),
+//! or after [`MAX_ITERATIONS`]. θ is
 //! measured whenever a step takes a second iteration, and at least every
 //! 100 steps. On the paper's mechanism a step then takes 1.15 iterations
 //! on average (1.19 with n_rod = 8), and φ after 1 s is within ~6e-9 rad
@@ -720,6 +721,22 @@ fn quad_mass(b: &Body, q: &[f64]) -> f64 {
     s
 }
 
+/// ‖v‖∞, NaN ignored (the step checks finiteness itself); four running
+/// maxima, so that the comparisons do not wait on each other.
+fn max_abs(v: &[f64]) -> f64 {
+    let mut m = [0.0f64; 4];
+    let mut chunks = v.chunks_exact(4);
+    for c in &mut chunks {
+        for (mi, x) in m.iter_mut().zip(c) {
+            *mi = mi.max(x.abs());
+        }
+    }
+    for x in chunks.remainder() {
+        m[0] = m[0].max(x.abs());
+    }
+    m[0].max(m[1]).max(m[2].max(m[3]))
+}
+
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
@@ -880,19 +897,34 @@ impl Formulation for Coupled {
         let dt = self.dt;
         let (cx, cv) = ((0.5 - beta) * dt * dt, (1.0 - gamma) * dt);
         let (bx, gv) = (beta * dt * dt, gamma * dt);
-        for i in 0..self.z.len() {
-            self.zt[i] = self.z[i] + dt * self.zd[i] + cx * self.zdd[i];
-            self.zdt[i] = self.zd[i] + cv * self.zdd[i];
-            // Newton starts from the accelerations extrapolated linearly
-            // from the last two steps (see the module documentation).
-            self.zddn[i] = 2.0 * self.zdd[i] - self.zdd_prev[i];
+        let n = self.z.len();
+        {
+            // Every slice n long: no bounds checks in the loop.
+            let (z, zd, zdd, zp) = (
+                &self.z[..n],
+                &self.zd[..n],
+                &self.zdd[..n],
+                &self.zdd_prev[..n],
+            );
+            let (zt, zdt, zddn) = (&mut self.zt[..n], &mut self.zdt[..n], &mut self.zddn[..n]);
+            for i in 0..n {
+                zt[i] = z[i] + dt * zd[i] + cx * zdd[i];
+                zdt[i] = zd[i] + cv * zdd[i];
+                // Newton starts from the accelerations extrapolated linearly
+                // from the last two steps (see the module documentation).
+                zddn[i] = 2.0 * zdd[i] - zp[i];
+            }
         }
+        // The stopping rule's scale, max(‖z̈‖∞, 1), from the last step.
+        let scale = max_abs(&self.zdd).max(1.0);
 
         let drive = self.options.drive.as_ref().map(|d| d(time));
         let update = |s: &mut Self| {
-            for i in 0..s.z.len() {
-                s.zn[i] = s.zt[i] + bx * s.zddn[i];
-                s.zdn[i] = s.zdt[i] + gv * s.zddn[i];
+            let (zt, zdt, zddn) = (&s.zt[..n], &s.zdt[..n], &s.zddn[..n]);
+            let (zn, zdn) = (&mut s.zn[..n], &mut s.zdn[..n]);
+            for i in 0..n {
+                zn[i] = zt[i] + bx * zddn[i];
+                zdn[i] = zdt[i] + gv * zddn[i];
             }
             if let Some((p, w, a)) = drive {
                 (s.zn[0], s.zdn[0], s.zddn[0]) = (p, w, a);
@@ -913,12 +945,10 @@ impl Formulation for Coupled {
             let hub = self.residual(Which::New, command).map_err(closure)?;
             self.correct(&hub)
                 .map_err(|e| fail(StepFailure::NotPositiveDefinite(e)))?;
-            let (mut size, mut scale) = (0.0f64, 1.0f64);
-            for i in 0..self.z.len() {
-                self.zddn[i] += self.res[i];
-                size = size.max(self.res[i].abs());
-                scale = scale.max(self.zddn[i].abs());
+            for (a, d) in self.zddn.iter_mut().zip(&self.res) {
+                *a += d;
             }
+            let size = max_abs(&self.res);
             update(self);
             self.iterations_taken += 1;
             if tol == 0.0 {
@@ -943,12 +973,10 @@ impl Formulation for Coupled {
             }
         }
         self.theta_age = self.theta_age.saturating_add(1);
-        let finite = self
-            .zn
-            .iter()
-            .chain(&self.zdn)
-            .chain(&self.zddn)
-            .all(|v| v.is_finite());
+        let mut finite = true;
+        for v in [&self.zn, &self.zdn, &self.zddn] {
+            finite &= v.iter().fold(true, |f, x| f & x.is_finite());
+        }
         if !finite {
             if !(self.zn[0].is_finite() && self.zdn[0].is_finite()) {
                 return Err(StepError::RigidNonFinite {
