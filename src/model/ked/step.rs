@@ -364,9 +364,15 @@ impl CondensedKed {
         let Newmark { gamma, beta } = self.scheme;
         let dt = self.dt;
         let (cx, cv) = ((0.5 - beta) * dt * dt, (1.0 - gamma) * dt);
-        for i in 0..self.x.len() {
-            self.xt[i] = self.x[i] + dt * self.v[i] + cx * self.a[i];
-            self.vt[i] = self.v[i] + cv * self.a[i];
+        let n = self.x.len();
+        {
+            // Every slice n long: no bounds checks in the loop.
+            let (x, v, a) = (&self.x[..n], &self.v[..n], &self.a[..n]);
+            let (xt, vt) = (&mut self.xt[..n], &mut self.vt[..n]);
+            for i in 0..n {
+                xt[i] = x[i] + dt * v[i] + cx * a[i];
+                vt[i] = v[i] + cv * a[i];
+            }
         }
         for row in self.dense.iter_mut() {
             row.fill(0.0);
@@ -410,10 +416,14 @@ impl CondensedKed {
         }
         let (bx, gv) = (beta * dt * dt, gamma * dt);
         let mut finite = true;
-        for i in 0..self.x.len() {
-            self.xt[i] += bx * self.an[i];
-            self.vt[i] += gv * self.an[i];
-            finite &= self.xt[i].is_finite() & self.vt[i].is_finite() & self.an[i].is_finite();
+        {
+            let an = &self.an[..n];
+            let (xt, vt) = (&mut self.xt[..n], &mut self.vt[..n]);
+            for i in 0..n {
+                xt[i] += bx * an[i];
+                vt[i] += gv * an[i];
+                finite &= xt[i].is_finite() & vt[i].is_finite() & an[i].is_finite();
+            }
         }
         if !finite {
             let index = (0..self.x.len())
