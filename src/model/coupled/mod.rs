@@ -28,9 +28,8 @@
 //! Wanner's stopping rule), when the corrections still to come,
 //! θ/(1 − θ)‖Δ‖∞ at the last measured contraction θ = ‖Δ₂‖/‖Δ₁‖, are at
 //! most [`TOLERANCE`] × max(‖z̈ₙ‖∞, 1) (the last step's accelerations),
-//! or after [`MAX_ITERATIONS`]. θ is
-//! measured whenever a step takes a second iteration, and at least every
-//! 100 steps. On the paper's mechanism a step then takes 1.15 iterations
+//! or after [`MAX_ITERATIONS`]. θ is measured whenever a step takes a
+//! second iteration, and at least every 100 steps. On the paper's mechanism a step then takes 1.15 iterations
 //! on average (1.19 with n_rod = 8), and φ after 1 s is within ~6e-9 rad
 //! of the converged discrete solution (six iterations every step), ~1 % of
 //! the trapezoidal rule's own phase error; the stiff links (E × 10⁴), whose
@@ -83,9 +82,9 @@ pub struct Options {
     /// The most Newton iterations a step takes (≥ 1).
     pub iterations: usize,
     /// Newton stops when the correction still to come, estimated from the
-    /// measured contraction, is at most `tolerance` × max(‖z̈‖∞, 1) (SI
-    /// units); 0 takes `iterations` every step (see the module
-    /// documentation).
+    /// measured contraction, is at most `tolerance` × max(‖z̈ₙ‖∞, 1) (the
+    /// last step's accelerations, SI units); 0 takes `iterations` every
+    /// step (see the module documentation).
     pub tolerance: f64,
     /// The coupling terms kept.
     pub terms: Terms,
