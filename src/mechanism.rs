@@ -67,6 +67,22 @@ pub struct Mechanism {
 /// rad (a step at 5000 rad/s and Δt = 10⁻⁵ s turns the crank 0.05 rad).
 pub const NEAR: f64 = 0.05;
 
+/// sin φ and cos φ from those of a nearby φ₀: by the angle-addition
+/// formulas with δ = φ − φ₀'s by their Taylor series, exact to below half
+/// an ulp for |δ| ≤ [`NEAR`] (the first term left out, δ⁹/9!, is
+/// < 10⁻¹⁷); farther away, from libm.
+#[inline]
+pub fn sin_cos_near(phi: f64, phi0: f64, sin0: f64, cos0: f64) -> (f64, f64) {
+    let d = phi - phi0;
+    if d.abs() > NEAR {
+        return phi.sin_cos();
+    }
+    let d2 = d * d;
+    let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
+    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
+    (sin0 * cd + cos0 * sd, cos0 * cd - sin0 * sd)
+}
+
 /// The configuration at a crank angle, with the derivatives with respect to φ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose {
@@ -142,15 +158,8 @@ impl Mechanism {
     /// which for |δ| ≤ [`NEAR`] is exact to below half an ulp (the first
     /// term left out, δ⁹/9!, is < 10⁻¹⁷). Farther away, as [`Self::pose`].
     pub fn pose_near(&self, base: &Pose, phi: f64) -> Pose {
-        let d = phi - base.phi;
-        if d.abs() > NEAR {
-            return self.pose(phi);
-        }
-        let d2 = d * d;
-        let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
-        let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
-        let (s0, c0) = (base.sin_phi, base.cos_phi);
-        self.pose_with(phi, s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+        let (sin_phi, cos_phi) = sin_cos_near(phi, base.phi, base.sin_phi, base.cos_phi);
+        self.pose_with(phi, sin_phi, cos_phi)
     }
 
     /// The configuration at crank angle `phi`, given its sine and cosine.

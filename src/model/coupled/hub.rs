@@ -17,9 +17,13 @@
 // Small dense kernels index several arrays with the same offsets.
 #![allow(clippy::needless_range_loop)]
 
+use crate::mechanism::sin_cos_near;
+
 /// The hub's geometry at (ξ, ξ̇).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Hub {
+    /// φ, rad.
+    pub phi: f64,
     /// cos φ, sin φ.
     pub cphi: f64,
     /// sin φ.
@@ -68,6 +72,36 @@ impl Hub {
     /// [`NoClosure`] if |sin ψ| ≥ 1 (deflections beyond any physical range).
     pub fn new(r: f64, l: f64, e: f64, xi: [f64; 4], xid: [f64; 4]) -> Result<Self, NoClosure> {
         let (sphi, cphi) = xi[0].sin_cos();
+        Self::with_sin_cos(r, l, e, xi, xid, sphi, cphi)
+    }
+
+    /// As [`Hub::new`], with sin φ and cos φ from this hub's by the angle
+    /// addition of [`crate::mechanism::sin_cos_near`] (a step or a Newton
+    /// iterate away: no libm call).
+    ///
+    /// # Errors
+    /// As [`Hub::new`].
+    pub fn near(
+        &self,
+        r: f64,
+        l: f64,
+        e: f64,
+        xi: [f64; 4],
+        xid: [f64; 4],
+    ) -> Result<Self, NoClosure> {
+        let (sphi, cphi) = sin_cos_near(xi[0], self.phi, self.sphi, self.cphi);
+        Self::with_sin_cos(r, l, e, xi, xid, sphi, cphi)
+    }
+
+    fn with_sin_cos(
+        r: f64,
+        l: f64,
+        e: f64,
+        xi: [f64; 4],
+        xid: [f64; 4],
+        sphi: f64,
+        cphi: f64,
+    ) -> Result<Self, NoClosure> {
         let w = [r + xi[1], xi[2]];
         let wd = [xid[1], xid[2]];
         let rot = |v: [f64; 2]| [cphi * v[0] - sphi * v[1], sphi * v[0] + cphi * v[1]];
@@ -102,6 +136,7 @@ impl Hub {
         jxb[3] += cpsi;
         let xbd = jxb.iter().zip(&xid).map(|(a, b)| a * b).sum::<f64>();
         Ok(Hub {
+            phi: xi[0],
             cphi,
             sphi,
             r: pos,
@@ -202,5 +237,35 @@ mod tests {
             "ψ̈"
         );
         let _ = x1;
+    }
+
+    /// A hub from a nearby one's sin φ, cos φ equals the direct one to a
+    /// few ulps (the series is exact to half an ulp; the angle addition
+    /// rounds), and past NEAR is the direct one.
+    #[test]
+    fn near_hub_is_the_direct_one_to_round_off() {
+        let (r, l, e) = (0.1, 0.4, 0.01);
+        let xid = [30.0, 1e-3, -2e-3, 5e-4];
+        for phi0 in [0.0, 0.7, 2.0, -2.9, 4.4] {
+            let xi0 = [phi0, 1e-6, -2e-5, 3e-6];
+            let base = Hub::new(r, l, e, xi0, xid).unwrap();
+            for d in [1e-9, -3e-6, 3e-4, -0.02, 0.049, 0.06] {
+                let xi = [phi0 + d, 2e-6, -1e-5, 4e-6];
+                let (a, b) = (
+                    base.near(r, l, e, xi, xid).unwrap(),
+                    Hub::new(r, l, e, xi, xid).unwrap(),
+                );
+                if d.abs() > crate::mechanism::NEAR {
+                    assert_eq!(a, b);
+                    continue;
+                }
+                let close = |x: f64, y: f64| (x - y).abs() <= 4.0 * f64::EPSILON * y.abs().max(1.0);
+                assert!(
+                    close(a.sphi, b.sphi) && close(a.cphi, b.cphi),
+                    "φ₀ {phi0}, δ {d}"
+                );
+                assert!(close(a.spsi, b.spsi) && close(a.xb, b.xb) && close(a.psid, b.psid));
+            }
+        }
     }
 }

@@ -390,7 +390,13 @@ impl Coupled {
             Which::Committed => (&self.z, &self.zd, &self.zdd),
         };
         let (xi, xid) = (self.hub_at.map(|i| z[i]), self.hub_at.map(|i| zd[i]));
-        let hub = Hub::new(self.r, self.l, self.e, xi, xid)?;
+        // A step's iterates are near the committed state, whose hub is
+        // current (not so for the committed state's own residual, at a
+        // reset).
+        let hub = match which {
+            Which::New => self.hub.near(self.r, self.l, self.e, xi, xid)?,
+            Which::Committed => Hub::new(self.r, self.l, self.e, xi, xid)?,
+        };
         let xidd = self.hub_at.map(|i| zdd[i]);
         let damping = (self.damping.alpha, self.damping.beta);
         let terms = self.options.terms;
@@ -987,7 +993,11 @@ impl Formulation for Coupled {
             let index = self.zn.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(fail(StepFailure::NonFinite { index }));
         }
-        let hub = self.hub_at_state(&self.zn, &self.zdn).map_err(closure)?;
+        let (xi, xid) = self.xi(&self.zn, &self.zdn);
+        let hub = self
+            .hub
+            .near(self.r, self.l, self.e, xi, xid)
+            .map_err(closure)?;
         std::mem::swap(&mut self.z, &mut self.zn);
         std::mem::swap(&mut self.zd, &mut self.zdn);
         // zdd_prev ← zdd ← zddn, the old zdd_prev becoming the work vector.
