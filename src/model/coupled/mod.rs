@@ -29,11 +29,12 @@
 //! θ/(1 − θ)‖Δ‖∞ at the last measured contraction θ = ‖Δ₂‖/‖Δ₁‖, are at
 //! most [`TOLERANCE`] × max(‖z̈ₙ‖∞, 1) (the last step's accelerations),
 //! or after [`MAX_ITERATIONS`]. θ is measured whenever a step takes a
-//! second iteration, and at least every 100 steps. On the paper's mechanism a step then takes 1.15 iterations
-//! on average (1.19 with n_rod = 8), and φ after 1 s is within ~6e-9 rad
-//! of the converged discrete solution (six iterations every step), ~1 % of
-//! the trapezoidal rule's own phase error; the stiff links (E × 10⁴), whose
-//! high modes ring at the start, take 1.6. A fixed count is
+//! second iteration, and at least every 100 steps. On the paper's
+//! mechanism a step then takes 1.15 iterations on average (1.19 with
+//! n_rod = 8), and φ after 1 s is within ~6e-9 rad of the converged
+//! discrete solution (six iterations every step), ~1 % of the trapezoidal
+//! rule's own phase error; the stiff links (E × 10⁴), whose high modes
+//! ring at the start, take 1.6. A fixed count is
 //! [`Options::tolerance`] = 0: two iterations then leave ~1e-13 rad at 1 s.
 //! One iteration in every step is not enough: where the links are stiff
 //! or undamped, the accelerations of their high modes alternate from step
@@ -115,9 +116,9 @@ impl Default for Options {
     }
 }
 
-/// The default most Newton iterations per step: the stiff links' start
-/// (E × 10⁴) takes four while its high modes settle, the paper's
-/// mechanism one or two.
+/// The default most Newton iterations per step: a bound on a step's cost
+/// in real time, twice the fixed two of before (the stopping rule takes
+/// one or two on the paper's mechanism, also at the stiff links' start).
 pub const MAX_ITERATIONS: usize = 4;
 
 /// The default Newton tolerance, relative to the largest acceleration (see
