@@ -390,7 +390,7 @@ impl Coupled {
             Which::New => (&self.zn, &self.zdn, &self.zddn),
             Which::Committed => (&self.z, &self.zd, &self.zdd),
         };
-        let (xi, xid) = (self.hub_at.map(|i| z[i]), self.hub_at.map(|i| zd[i]));
+        let (xi, xid) = self.xi(z, zd);
         // A step's iterates are near the committed state, whose hub is
         // current (not so for the committed state's own residual, at a
         // reset).
@@ -966,11 +966,11 @@ impl Formulation for Coupled {
             if k > 0 {
                 self.theta = size / last;
                 self.theta_age = 0;
-            } else if due {
-                last = size;
-                continue;
             }
             last = size;
+            if k == 0 && due {
+                continue;
+            }
             // The corrections still to come sum to θ/(1 − θ) ‖Δ‖ at
             // contraction θ.
             let theta = self.theta;
