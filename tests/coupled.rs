@@ -160,16 +160,17 @@ fn kinetic_energy(cfg: &ModelConfig, z: &[f64], zd: &[f64], s: &State) -> f64 {
 /// The default Newton iteration (stopping at tolerance 1e-9 of the largest
 /// acceleration, at most 4 iterations) solves the discrete equations: φ
 /// after 1 s equals that of six iterations every step, converged to
-/// round-off, within 1e-7 rad, on the paper's mechanism and on its links
-/// stiffened by 10⁴ (their high modes ring at the start). The bound: the
-/// rule leaves at most 1e-9 × max|z̈| (~1e-6 rad/s² here) per step, which
-/// moves φ by at most γΔt·1e-6·(1 s)² ≈ 5e-12 × 10⁵ steps ≈ 3e-7 rad if
-/// every step's remainder added up; measured ~6e-9 rad, ~1 % of the
-/// trapezoidal rule's own phase error (5e-7 rad, see the stiff limit). It
-/// takes one iteration in most steps: fewer than 1.2 per step on average
-/// (measured 1.10 and 1.06 with n_rod = 2 and 8), and fewer than 1.8 on the
-/// stiff links. A fixed two iterations (tolerance 0) stay within 1e-11 rad
-/// of the converged solution (measured ~1e-12).
+/// round-off, within 1e-7 rad, on the paper's mechanism (n_rod = 2 and 8)
+/// and on its links stiffened by 10⁴ (their high modes ring at the start).
+/// The bound: the rule leaves at most 1e-9 × max|z̈| (~1e-6 rad/s² here)
+/// per step, which moves φ by at most γΔt·1e-6·(1 s)² ≈ 5e-12 × 10⁵ steps
+/// ≈ 3e-7 rad if every step's remainder added up; measured 3e-9 to 6e-9
+/// rad, ~1 % of the trapezoidal rule's own phase error (5e-7 rad, see the
+/// stiff limit). It takes one iteration in most steps: fewer than 1.3 per
+/// step on average (measured 1.15 and 1.19 with n_rod = 2 and 8), and
+/// fewer than 1.8 on the stiff links (measured 1.58). A fixed two
+/// iterations (tolerance 0) stay within 1e-11 rad of the converged
+/// solution (measured 3e-13 and 1e-14).
 #[test]
 fn newton_tolerance_reaches_the_discrete_solution() {
     let stiff = |r: &mut RawModel| {
