@@ -68,18 +68,24 @@ pub struct Mechanism {
 pub const NEAR: f64 = 0.05;
 
 /// sin φ and cos φ from those of a nearby φ₀: by the angle-addition
-/// formulas with δ = φ − φ₀'s by their Taylor series, exact to below half
-/// an ulp for |δ| ≤ [`NEAR`] (the first term left out, δ⁹/9!, is
-/// < 10⁻¹⁷); farther away, from libm.
+/// formulas with δ = φ − φ₀'s by their Taylor series, whose truncation
+/// is below half an ulp for |δ| ≤ [`NEAR`] (the first term left out,
+/// δ⁹/9!, is < 10⁻¹⁷), so the result is the exact one to round-off (an
+/// ulp or two); farther away, from libm. A chain of these from one result
+/// to the next would let the roundings add up: start from libm's.
 #[inline]
 pub fn sin_cos_near(phi: f64, phi0: f64, sin0: f64, cos0: f64) -> (f64, f64) {
     let d = phi - phi0;
     if d.abs() > NEAR {
         return phi.sin_cos();
     }
+    // Products with the rounded reciprocals of the factorials, not
+    // divisions, grouped in powers of δ² (Estrin's scheme): every RK4
+    // stage waits on this chain, and Horner's would be twice as long.
     let d2 = d * d;
-    let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
-    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
+    let d4 = d2 * d2;
+    let sd = d * ((1.0 - d2 * (1.0 / 6.0)) + d4 * ((1.0 / 120.0) - d2 * (1.0 / 5040.0)));
+    let cd = (1.0 - d2 * 0.5) + d4 * (((1.0 / 24.0) - d2 * (1.0 / 720.0)) + d4 * (1.0 / 40320.0));
     (sin0 * cd + cos0 * sd, cos0 * cd - sin0 * sd)
 }
 
@@ -154,9 +160,8 @@ impl Mechanism {
 
     /// The configuration at crank angle `phi` near a pose's angle (an RK4
     /// stage within a step of it): sin φ and cos φ by the angle-addition
-    /// formulas from the pose's, with δ = φ − φ₀'s by its Taylor series,
-    /// which for |δ| ≤ [`NEAR`] is exact to below half an ulp (the first
-    /// term left out, δ⁹/9!, is < 10⁻¹⁷). Farther away, as [`Self::pose`].
+    /// formulas from the pose's ([`sin_cos_near`]: for |δ| ≤ [`NEAR`], the
+    /// exact values to round-off). Farther away, as [`Self::pose`].
     pub fn pose_near(&self, base: &Pose, phi: f64) -> Pose {
         let (sin_phi, cos_phi) = sin_cos_near(phi, base.phi, base.sin_phi, base.cos_phi);
         self.pose_with(phi, sin_phi, cos_phi)
@@ -165,16 +170,24 @@ impl Mechanism {
     /// The configuration at crank angle `phi`, given its sine and cosine.
     fn pose_with(&self, phi: f64, sin_phi: f64, cos_phi: f64) -> Pose {
         let (r, l) = (self.r, self.l);
-        let sin_psi = (self.e - r * sin_phi) / l;
-        let cos_psi = (1.0 - sin_psi * sin_psi).sqrt();
+        // 1/l does not depend on φ: its division is off the chain.
+        let inv_l = 1.0 / l;
+        let sin_psi = (self.e - r * sin_phi) * inv_l;
+        let x = 1.0 - sin_psi * sin_psi;
+        let cos_psi = x.sqrt();
         let lc = l * cos_psi;
-        // One division: the substitutions below multiply by 1 / (l cos ψ).
-        let inv_lc = 1.0 / lc;
-        let psi1 = -r * cos_phi * inv_lc;
-        let psi2 = (r * sin_phi + l * sin_psi * psi1 * psi1) * inv_lc;
-        let xb = r * cos_phi + lc;
+        // The substitutions below multiply by 1/(l cos ψ), taken as
+        // cos ψ/(l cos² ψ): its division runs alongside the square root,
+        // and ψ′² = (r cos φ)²/(l² cos² ψ) needs no square root at all.
+        let inv_lx = inv_l / x;
+        let inv_lc = cos_psi * inv_lx;
+        let rc = r * cos_phi;
+        let psi1 = -rc * inv_lc;
+        let psi1_sq = (rc * rc) * (inv_l * inv_lx);
+        let psi2 = (r * sin_phi + l * sin_psi * psi1_sq) * inv_lc;
+        let xb = rc + lc;
         let xb1 = -r * sin_phi - l * sin_psi * psi1;
-        let xb2 = -r * cos_phi - lc * psi1 * psi1 - l * sin_psi * psi2;
+        let xb2 = -rc - lc * psi1_sq - l * sin_psi * psi2;
         Pose {
             phi,
             cos_phi,
@@ -221,7 +234,10 @@ impl Mechanism {
     /// force `torque`.
     pub fn acceleration(&self, p: &Pose, omega: f64, torque: f64) -> f64 {
         let (j, half_dj) = self.inertia(p);
-        (torque - half_dj * omega * omega) / j
+        // J is ready before the numerator (which waits on ψ″): its
+        // reciprocal's latency hides behind it.
+        let inv_j = 1.0 / j;
+        (torque - half_dj * omega * omega) * inv_j
     }
 
     /// Kinetic energy ½ J(φ) φ̇², J.

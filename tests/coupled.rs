@@ -164,13 +164,16 @@ fn kinetic_energy(cfg: &ModelConfig, z: &[f64], zd: &[f64], s: &State) -> f64 {
 /// and on its links stiffened by 10⁴ (their high modes ring at the start).
 /// The bound: the rule leaves at most 1e-9 × max|z̈| (~1e-6 rad/s² here)
 /// per step, which moves φ by at most γΔt·1e-6·(1 s)² ≈ 5e-12 × 10⁵ steps
-/// ≈ 3e-7 rad if every step's remainder added up; measured 3e-9 to 6e-9
-/// rad, ~1 % of the trapezoidal rule's own phase error (5e-7 rad, see the
-/// stiff limit). It takes one iteration in most steps: fewer than 1.3 per
-/// step on average (measured 1.15 and 1.19 with n_rod = 2 and 8), and
-/// fewer than 1.8 on the stiff links (measured 1.58). A fixed two
-/// iterations (tolerance 0) stay within 1e-11 rad of the converged
-/// solution (measured 3e-13 and 1e-14).
+/// ≈ 3e-7 rad if every step's remainder added up; measured 8e-13 rad on
+/// the paper's mechanism (both meshes) and 1e-8 rad on the stiff links,
+/// ~2 % of the trapezoidal rule's own phase error (5e-7 rad, see the
+/// stiff limit). Starting from z̈ extrapolated quadratically (off by
+/// O(Δt³)), a step takes one iteration but for the contraction's due
+/// measurement every 100 steps: fewer than 1.05 per step on average
+/// (measured 1.012 and 1.013 with n_rod = 2 and 8; the linear
+/// extrapolation took 1.15 and 1.19), and fewer than 1.8 on the stiff
+/// links (measured 1.58). A fixed two iterations (tolerance 0) stay within
+/// 1e-11 rad of the converged solution (measured 6e-14 and 3e-13).
 #[test]
 fn newton_tolerance_reaches_the_discrete_solution() {
     let stiff = |r: &mut RawModel| {
@@ -178,8 +181,8 @@ fn newton_tolerance_reaches_the_discrete_solution() {
         r.rod.youngs_modulus *= 1e4;
     };
     let cases: [(&str, ModelConfig, f64); 3] = [
-        ("paper", coupled(|_| {}), 1.3),
-        ("n_rod 8", coupled(|r| r.mesh.n_rod = 8), 1.3),
+        ("paper", coupled(|_| {}), 1.05),
+        ("n_rod 8", coupled(|r| r.mesh.n_rod = 8), 1.05),
         ("stiff", coupled(stiff), 1.8),
     ];
     for (name, cfg, most_per_step) in cases {

@@ -240,8 +240,8 @@ mod tests {
     }
 
     /// A hub from a nearby one's sin φ, cos φ equals the direct one to a
-    /// few ulps (the series is exact to half an ulp; the angle addition
-    /// rounds), and past NEAR is the direct one.
+    /// few ulps (the series' truncation is below half an ulp; its terms and
+    /// the angle addition round), and past NEAR is the direct one.
     #[test]
     fn near_hub_is_the_direct_one_to_round_off() {
         let (r, l, e) = (0.1, 0.4, 0.01);

@@ -23,18 +23,20 @@
 //! couplings (s̄, S̄); the residual is exact, so the iteration converges to
 //! the discrete equations, contracting the error by ~10⁻³ or better per
 //! iteration (measured 10⁻⁵–10⁻⁴ on the paper's mechanism). The iteration
-//! starts from z̈ extrapolated linearly from the last two steps
-//! (2z̈ₙ − z̈ₙ₋₁) and stops, as a simplified Newton method does (Hairer and
+//! starts from z̈ extrapolated quadratically from the last three steps
+//! (3z̈ₙ − 3z̈ₙ₋₁ + z̈ₙ₋₂, off by O(Δt³)) and stops, as a simplified
+//! Newton method does (Hairer and
 //! Wanner's stopping rule), when the corrections still to come,
 //! θ/(1 − θ)‖Δ‖∞ at the last measured contraction θ = ‖Δ₂‖/‖Δ₁‖, are at
 //! most [`TOLERANCE`] × max(‖z̈ₙ‖∞, 1) (the last step's accelerations),
 //! or after [`MAX_ITERATIONS`]. θ is measured whenever a step takes a
 //! second iteration, and at least every 100 steps. On the paper's
-//! mechanism a step then takes 1.15 iterations on average (1.19 with
-//! n_rod = 8), and φ after 1 s is within ~6e-9 rad of the converged
-//! discrete solution (six iterations every step), ~1 % of the trapezoidal
-//! rule's own phase error; the stiff links (E × 10⁴), whose high modes
-//! ring at the start, take 1.6. A fixed count is
+//! mechanism a step then takes 1.01 iterations on average (the second
+//! ones are the due measurements), and φ after 1 s is within ~1e-12 rad
+//! of the converged discrete solution (six iterations every step); the
+//! stiff links (E × 10⁴), whose high modes ring at the start, take 1.6
+//! and are within ~1e-8 rad, ~2 % of the trapezoidal rule's own phase
+//! error. A fixed count is
 //! [`Options::tolerance`] = 0: two iterations then leave ~1e-13 rad at 1 s.
 //! One iteration in every step is not enough: where the links are stiff
 //! or undamped, the accelerations of their high modes alternate from step
@@ -169,6 +171,7 @@ pub struct Coupled {
     zd: Vec<f64>,
     zdd: Vec<f64>,
     zdd_prev: Vec<f64>,
+    zdd_prev2: Vec<f64>,
     zt: Vec<f64>,
     zdt: Vec<f64>,
     zn: Vec<f64>,
@@ -348,6 +351,7 @@ impl Coupled {
             zd: zero(n),
             zdd: zero(n),
             zdd_prev: zero(n),
+            zdd_prev2: zero(n),
             zt: zero(n),
             zdt: zero(n),
             zn: zero(n),
@@ -887,6 +891,7 @@ impl Formulation for Coupled {
         }
         // At the start, the extrapolation has one point: hold it.
         self.zdd_prev.copy_from_slice(&self.zdd);
+        self.zdd_prev2.copy_from_slice(&self.zdd);
         self.hub = self
             .hub_at_state(&self.z.clone(), &self.zd.clone())
             .map_err(|_| {
@@ -906,19 +911,21 @@ impl Formulation for Coupled {
         let n = self.z.len();
         {
             // Every slice n long: no bounds checks in the loop.
-            let (z, zd, zdd, zp) = (
+            let (z, zd, zdd, zp, zq) = (
                 &self.z[..n],
                 &self.zd[..n],
                 &self.zdd[..n],
                 &self.zdd_prev[..n],
+                &self.zdd_prev2[..n],
             );
             let (zt, zdt, zddn) = (&mut self.zt[..n], &mut self.zdt[..n], &mut self.zddn[..n]);
             for i in 0..n {
                 zt[i] = z[i] + dt * zd[i] + cx * zdd[i];
                 zdt[i] = zd[i] + cv * zdd[i];
-                // Newton starts from the accelerations extrapolated linearly
-                // from the last two steps (see the module documentation).
-                zddn[i] = 2.0 * zdd[i] - zp[i];
+                // Newton starts from the accelerations extrapolated
+                // quadratically from the last three steps (see the module
+                // documentation).
+                zddn[i] = 3.0 * (zdd[i] - zp[i]) + zq[i];
             }
         }
         // The stopping rule's scale, max(‖z̈‖∞, 1), from the last step.
@@ -994,14 +1001,16 @@ impl Formulation for Coupled {
             let index = self.zn.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(fail(StepFailure::NonFinite { index }));
         }
+        // The committed hub takes sin φ and cos φ from libm: the iterates'
+        // angle addition starts from it, and a chain of additions from
+        // step to step would let their rounding errors add up.
         let (xi, xid) = self.xi(&self.zn, &self.zdn);
-        let hub = self
-            .hub
-            .near(self.r, self.l, self.e, xi, xid)
-            .map_err(closure)?;
+        let hub = Hub::new(self.r, self.l, self.e, xi, xid).map_err(closure)?;
         std::mem::swap(&mut self.z, &mut self.zn);
         std::mem::swap(&mut self.zd, &mut self.zdn);
-        // zdd_prev ← zdd ← zddn, the old zdd_prev becoming the work vector.
+        // zdd_prev2 ← zdd_prev ← zdd ← zddn, the old zdd_prev2 becoming
+        // the work vector.
+        std::mem::swap(&mut self.zdd_prev2, &mut self.zdd_prev);
         std::mem::swap(&mut self.zdd_prev, &mut self.zdd);
         std::mem::swap(&mut self.zdd, &mut self.zddn);
         self.hub = hub;
