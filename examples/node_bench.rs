@@ -85,27 +85,31 @@ fn start(domain: u16, extra: &[&str], foxglove: bool) -> Child {
         .expect("start the node (build it first: cargo build --release)")
 }
 
-/// CPU time of a task in ns: the first field of its schedstat, the
-/// scheduler's exact run time. (utime + stime of /proc/PID/stat are
-/// sampled at the kernel's tick, which aliases with a thread waking at
-/// 1 kHz: they read 30 % low or high from run to run.)
-fn run_ns_of(schedstat: &str) -> u64 {
-    std::fs::read_to_string(schedstat)
-        .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
-        .unwrap_or(0)
+/// A task's CPU time in ns and its number of runs on a CPU (each wake-up
+/// is one): the first and third fields of its schedstat, the scheduler's
+/// exact run time. (utime + stime of /proc/PID/stat are sampled at the
+/// kernel's tick, which aliases with a thread waking at 1 kHz: they read
+/// 30 % low or high from run to run.)
+fn run_of(schedstat: &str) -> (u64, u64) {
+    let text = std::fs::read_to_string(schedstat).unwrap_or_default();
+    let mut f = text.split_whitespace().map(|v| v.parse().unwrap_or(0));
+    let ns = f.next().unwrap_or(0);
+    let runs = f.nth(1).unwrap_or(0);
+    (ns, runs)
 }
 
-/// CPU ns per thread name (threads of one name summed).
-fn thread_ns(pid: u32) -> std::collections::BTreeMap<String, u64> {
+/// CPU ns and runs per thread name (threads of one name summed).
+fn thread_runs(pid: u32) -> std::collections::BTreeMap<String, (u64, u64)> {
     let mut out = std::collections::BTreeMap::new();
     let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
         return out;
     };
     for t in tasks.flatten() {
         let name = std::fs::read_to_string(t.path().join("comm")).unwrap_or_default();
-        *out.entry(name.trim().to_string()).or_insert(0) +=
-            run_ns_of(&t.path().join("schedstat").to_string_lossy());
+        let (ns, runs) = run_of(&t.path().join("schedstat").to_string_lossy());
+        let e = out.entry(name.trim().to_string()).or_insert((0, 0));
+        e.0 += ns;
+        e.1 += runs;
     }
     out
 }
@@ -240,10 +244,10 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     });
     tokio::time::sleep(Duration::from_millis(500)).await;
     let fox0 = fox_count.load(std::sync::atomic::Ordering::Relaxed);
-    let (threads0, t_cpu0) = (thread_ns(child.id()), Instant::now());
+    let (threads0, t_cpu0) = (thread_runs(child.id()), Instant::now());
     // The process's CPU: its threads' sum (its own schedstat is its main
     // thread's).
-    let cpu0: u64 = threads0.values().sum();
+    let cpu0: u64 = threads0.values().map(|t| t.0).sum();
     let rows = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
     let diag_task = {
         let diag = p.diag;
@@ -291,17 +295,27 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
         p.cmd.publish(Float64 { data: v }).unwrap();
         pending.push_back((v, Instant::now()));
     }
-    let threads1 = thread_ns(child.id());
-    let cpu1: u64 = threads1.values().sum();
+    let threads1 = thread_runs(child.id());
+    let cpu1: u64 = threads1.values().map(|t| t.0).sum();
     let fox_messages = fox_count.load(std::sync::atomic::Ordering::Relaxed) - fox0;
     let wall_ns = t_cpu0.elapsed().as_secs_f64() * 1e9;
     let cpu = cpu1.saturating_sub(cpu0) as f64 / wall_ns * 100.0;
     let per_thread: Vec<String> = threads1
         .iter()
         .map(|(name, t1)| {
-            let t0 = threads0.get(name).copied().unwrap_or(0);
-            let p = t1.saturating_sub(t0) as f64 / wall_ns * 100.0;
+            let t0 = threads0.get(name).map_or(0, |t| t.0);
+            let p = t1.0.saturating_sub(t0) as f64 / wall_ns * 100.0;
             format!("{name} {p:.1}")
+        })
+        .collect();
+    // Runs per 1-ms tick of each thread: each is a wake-up, whose cost on
+    // this VM the bare loop measures.
+    let runs: Vec<(String, f64)> = threads1
+        .iter()
+        .map(|(name, t1)| {
+            let r0 = threads0.get(name).map_or(0, |t| t.1);
+            let per_tick = t1.1.saturating_sub(r0) as f64 / (wall_ns / 1e6);
+            (name.clone(), per_tick)
         })
         .collect();
     // SAFETY: kill(2) on our child.
@@ -347,10 +361,16 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
         println!("  Foxglove client: {fox_messages} messages over the measurement");
     }
     println!("  per thread, % of one core: {}", per_thread.join(", "));
+    let listed: Vec<String> = runs.iter().map(|(n, r)| format!("{n} {r:.2}")).collect();
+    println!(
+        "  per thread, runs (wake-ups) per 1-ms tick: {}",
+        listed.join(", ")
+    );
     RealTime {
         median_p99,
         overruns,
         cpu,
+        runs_per_tick: runs.iter().map(|r| r.1).sum(),
     }
 }
 
@@ -363,17 +383,25 @@ struct Floor {
     p99: f64,
     /// Wake-ups more than one period late.
     late: usize,
+    /// The loop thread's CPU time per wake-up, µs: what a thread that
+    /// sleeps and wakes once costs this host, before any work.
+    cpu_per_wake_us: f64,
 }
 
 /// The bare wake-up loop for `seconds` at 1 kHz, on the CPUs the node is
 /// pinned to (node.cpu_affinity of the config, or BENCH_NODE_CPUS).
 fn floor(seconds: u64, cpus: &[usize]) -> Floor {
     let cpus = cpus.to_vec();
-    let (late_us, _) = std::thread::spawn(move || {
+    let (late_us, cpu_per_wake_us) = std::thread::spawn(move || {
         if !cpus.is_empty() {
             pin_to(&cpus).expect("pin the bare loop to the node's CPUs");
         }
-        measure_wakeups(seconds * 1000, Duration::from_millis(1))
+        let me = "/proc/thread-self/schedstat";
+        let (ns0, runs0) = run_of(me);
+        let (late_us, _) = measure_wakeups(seconds * 1000, Duration::from_millis(1));
+        let (ns1, runs1) = run_of(me);
+        let per = (ns1 - ns0) as f64 / 1e3 / (runs1 - runs0).max(1) as f64;
+        (late_us, per)
     })
     .join()
     .expect("the bare loop");
@@ -384,6 +412,7 @@ fn floor(seconds: u64, cpus: &[usize]) -> Floor {
     Floor {
         p99: pct(&mut p99s, 50.0),
         late: late_us.iter().filter(|&&l| l > 1000.0).count(),
+        cpu_per_wake_us,
     }
 }
 
@@ -415,6 +444,8 @@ struct RealTime {
     median_p99: f64,
     overruns: f64,
     cpu: f64,
+    /// All the node's threads' runs per 1-ms tick.
+    runs_per_tick: f64,
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -450,6 +481,16 @@ async fn main() {
         node.median_p99 / bare_p99,
         node.overruns,
         before.late.max(after.late)
+    );
+    let per_wake = 0.5 * (before.cpu_per_wake_us + after.cpu_per_wake_us);
+    println!(
+        "  wake-up cost: the bare loop's thread ran {:.1} µs of CPU per wake-up ({:.1} before, {:.1} after); the node's threads ran {:.2} times per tick, a floor of {:.1} % of one core for the wake-ups alone (node CPU {:.1} %)",
+        per_wake,
+        before.cpu_per_wake_us,
+        after.cpu_per_wake_us,
+        node.runs_per_tick,
+        node.runs_per_tick * per_wake / 10.0,
+        node.cpu
     );
     if let Some(rounds) = std::env::var("BENCH_VISUALS_DELTA")
         .ok()
