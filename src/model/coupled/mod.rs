@@ -25,8 +25,8 @@
 //! iteration (measured 10⁻⁵–10⁻⁴ on the paper's mechanism). The iteration
 //! starts from z̈ extrapolated quadratically from the last three steps
 //! (3z̈ₙ − 3z̈ₙ₋₁ + z̈ₙ₋₂, off by O(Δt³)) and stops, as a simplified
-//! Newton method does (Hairer and
-//! Wanner's stopping rule), when the corrections still to come,
+//! Newton method does (Hairer and Wanner's stopping rule), when the
+//! corrections still to come,
 //! θ/(1 − θ)‖Δ‖∞ at the last measured contraction θ = ‖Δ₂‖/‖Δ₁‖, are at
 //! most [`TOLERANCE`] × max(‖z̈ₙ‖∞, 1) (the last step's accelerations),
 //! or after [`MAX_ITERATIONS`]. θ is measured whenever a step takes a
