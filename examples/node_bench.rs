@@ -300,22 +300,15 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     let fox_messages = fox_count.load(std::sync::atomic::Ordering::Relaxed) - fox0;
     let wall_ns = t_cpu0.elapsed().as_secs_f64() * 1e9;
     let cpu = cpu1.saturating_sub(cpu0) as f64 / wall_ns * 100.0;
-    let per_thread: Vec<String> = threads1
+    // Each thread's % of one core, and its runs per 1-ms tick: each run is
+    // a wake-up, whose cost on this VM the bare loop measures.
+    let per_thread: Vec<(String, f64, f64)> = threads1
         .iter()
-        .map(|(name, t1)| {
-            let t0 = threads0.get(name).map_or(0, |t| t.0);
-            let p = t1.0.saturating_sub(t0) as f64 / wall_ns * 100.0;
-            format!("{name} {p:.1}")
-        })
-        .collect();
-    // Runs per 1-ms tick of each thread: each is a wake-up, whose cost on
-    // this VM the bare loop measures.
-    let runs: Vec<(String, f64)> = threads1
-        .iter()
-        .map(|(name, t1)| {
-            let r0 = threads0.get(name).map_or(0, |t| t.1);
-            let per_tick = t1.1.saturating_sub(r0) as f64 / (wall_ns / 1e6);
-            (name.clone(), per_tick)
+        .map(|(name, &(ns1, runs1))| {
+            let (ns0, runs0) = threads0.get(name).copied().unwrap_or((0, 0));
+            let cpu = ns1.saturating_sub(ns0) as f64 / wall_ns * 100.0;
+            let per_tick = runs1.saturating_sub(runs0) as f64 / (wall_ns / 1e6);
+            (name.clone(), cpu, per_tick)
         })
         .collect();
     // SAFETY: kill(2) on our child.
@@ -360,17 +353,22 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     if foxglove {
         println!("  Foxglove client: {fox_messages} messages over the measurement");
     }
-    println!("  per thread, % of one core: {}", per_thread.join(", "));
-    let listed: Vec<String> = runs.iter().map(|(n, r)| format!("{n} {r:.2}")).collect();
+    let list = |f: &dyn Fn(&(String, f64, f64)) -> String| {
+        per_thread.iter().map(f).collect::<Vec<_>>().join(", ")
+    };
+    println!(
+        "  per thread, % of one core: {}",
+        list(&|(n, c, _)| format!("{n} {c:.1}"))
+    );
     println!(
         "  per thread, runs (wake-ups) per 1-ms tick: {}",
-        listed.join(", ")
+        list(&|(n, _, r)| format!("{n} {r:.2}"))
     );
     RealTime {
         median_p99,
         overruns,
         cpu,
-        runs_per_tick: runs.iter().map(|r| r.1).sum(),
+        runs_per_tick: per_thread.iter().map(|t| t.2).sum(),
     }
 }
 
@@ -400,7 +398,7 @@ fn floor(seconds: u64, cpus: &[usize]) -> Floor {
         let (ns0, runs0) = run_of(me);
         let (late_us, _) = measure_wakeups(seconds * 1000, Duration::from_millis(1));
         let (ns1, runs1) = run_of(me);
-        let per = (ns1 - ns0) as f64 / 1e3 / (runs1 - runs0).max(1) as f64;
+        let per = ns1.saturating_sub(ns0) as f64 / 1e3 / runs1.saturating_sub(runs0).max(1) as f64;
         (late_us, per)
     })
     .join()
@@ -484,7 +482,7 @@ async fn main() {
     );
     let per_wake = 0.5 * (before.cpu_per_wake_us + after.cpu_per_wake_us);
     println!(
-        "  wake-up cost: the bare loop's thread ran {:.1} µs of CPU per wake-up ({:.1} before, {:.1} after); the node's threads ran {:.2} times per tick, a floor of {:.1} % of one core for the wake-ups alone (node CPU {:.1} %)",
+        "  wake-up cost: the bare loop's thread ran {:.1} µs of CPU per wake-up ({:.1} before, {:.1} after); the node's threads ran {:.2} times per tick, {:.1} % of one core at that cost per run (an estimate: a thread woken by another costs less than a timer wake-up; node CPU {:.1} %)",
         per_wake,
         before.cpu_per_wake_us,
         after.cpu_per_wake_us,

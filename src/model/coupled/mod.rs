@@ -1004,8 +1004,7 @@ impl Formulation for Coupled {
         // The committed hub takes sin φ and cos φ from libm: the iterates'
         // angle addition starts from it, and a chain of additions from
         // step to step would let their rounding errors add up.
-        let (xi, xid) = self.xi(&self.zn, &self.zdn);
-        let hub = Hub::new(self.r, self.l, self.e, xi, xid).map_err(closure)?;
+        let hub = self.hub_at_state(&self.zn, &self.zdn).map_err(closure)?;
         std::mem::swap(&mut self.z, &mut self.zn);
         std::mem::swap(&mut self.zd, &mut self.zdn);
         // zdd_prev2 ← zdd_prev ← zdd ← zddn, the old zdd_prev2 becoming
