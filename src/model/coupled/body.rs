@@ -97,6 +97,12 @@ pub struct Body {
     pub coord: Vec<usize>,
     /// The local DOF of each coordinate.
     pub slot: Vec<usize>,
+    /// Each coordinate's place in the split layout of [`Forces`]' scratch
+    /// vectors: the nodes' axial DOFs first, then their (v, θ) pairs, so
+    /// that an element's four bending DOFs are contiguous.
+    split: Vec<usize>,
+    /// The element matrices' blocks in that layout.
+    blocks: Blocks,
     /// Element mass and stiffness (eq. 5), link frame.
     pub m_e: Mat6,
     /// Element stiffness.
@@ -126,6 +132,48 @@ pub struct Body {
     pub j: Vec<f64>,
     /// s̄ = ∫μ x N_t.
     pub s: Vec<f64>,
+}
+
+/// The element matrices' blocks over the axial DOFs (0, 3) and the bending
+/// DOFs (1, 2, 4, 5), the bending ones by columns: entry r of a column is
+/// bending row r, so that a product is a sum of whole columns, 4 lanes
+/// wide, in the order the rows' sums would take (the same numbers).
+#[derive(Debug, Clone, Default)]
+struct Blocks {
+    /// M's and K's bending blocks, column j at `[j]`.
+    m: [[f64; 4]; 4],
+    k: [[f64; 4]; 4],
+    /// G_e, by columns.
+    g: [[f64; 4]; 4],
+    /// S̃'s axial rows 0 and 3 over the bending columns.
+    st_ab: [[f64; 4]; 2],
+    /// S̃'s axial columns 0 and 3 over the bending rows.
+    st_ba: [[f64; 4]; 2],
+}
+
+impl Blocks {
+    fn new(m: &Mat6, k: &Mat6, st: &Mat6, g: &[[f64; 4]; 4]) -> Self {
+        let cols = |a: &Mat6| std::array::from_fn(|j| BEND.map(|i| a[i][BEND[j]]));
+        Blocks {
+            m: cols(m),
+            k: cols(k),
+            g: std::array::from_fn(|j| std::array::from_fn(|r| g[r][j])),
+            st_ab: [0, 3].map(|i| BEND.map(|j| st[i][j])),
+            st_ba: [0, 3].map(|j| BEND.map(|i| st[i][j])),
+        }
+    }
+}
+
+/// Σⱼ cⱼ xⱼ over the four columns, in the order j = 0..3 in every lane.
+#[inline(always)]
+fn cols4(c: &[[f64; 4]; 4], x: &[f64; 4]) -> [f64; 4] {
+    std::array::from_fn(|r| c[0][r] * x[0] + c[1][r] * x[1] + c[2][r] * x[2] + c[3][r] * x[3])
+}
+
+/// x · y in the order 0..3.
+#[inline(always)]
+fn dot4(x: &[f64; 4], y: &[f64; 4]) -> f64 {
+    x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3]
 }
 
 /// A body's generalized forces (inertial plus elastic) at a state.
@@ -236,7 +284,16 @@ impl Body {
             }
         }
         let tip_p = coord[3 * elements];
-        let slot = (0..coord.len()).filter(|&d| coord[d] != HELD).collect();
+        let slot: Vec<usize> = (0..coord.len()).filter(|&d| coord[d] != HELD).collect();
+        let nodes = elements + 1;
+        let split = slot
+            .iter()
+            .map(|&d| match (d / 3, d % 3) {
+                (node, 0) => node,
+                (node, c) => nodes + 2 * node + c - 1,
+            })
+            .collect();
+        let (m_e, k_e) = (local_mass(props, h), local_stiffness(props, h));
         let mut mass = mu * length;
         if tip_mass > 0.0 {
             mass += tip_mass;
@@ -253,8 +310,10 @@ impl Body {
             n,
             coord,
             slot,
-            m_e: local_mass(props, h),
-            k_e: local_stiffness(props, h),
+            split,
+            blocks: Blocks::new(&m_e, &k_e, &st_e, &g_e),
+            m_e,
+            k_e,
             st_e,
             ea_h: props.youngs_modulus * props.area / h,
             g_e,
@@ -330,76 +389,91 @@ impl Body {
         let wc = if terms.coriolis { w } else { 0.0 };
         let w2s = if terms.softening { w2 } else { 0.0 };
         let [fq_full, qf, qdf, qddf] = &mut out.full;
-        for (c, &d) in self.slot.iter().enumerate() {
+        for (c, &d) in self.split.iter().enumerate() {
             qf[d] = q[c];
             qdf[d] = qd[c];
             qddf[d] = qdd[c];
         }
         fq_full.fill(0.0);
-        let (m, k, st, g) = (&self.m_e, &self.k_e, &self.st_e, &self.g_e);
+        // The split layout: axial DOFs of the nodes, then their (v, θ).
+        let nodes = self.elements + 1;
+        let (qa, qb) = qf.split_at(nodes);
+        let (qda, qdb) = qdf.split_at(nodes);
+        let (qdda, qddb) = qddf.split_at(nodes);
+        let (fa, fb) = fq_full.split_at_mut(nodes);
+        let bl = &self.blocks;
+        let (m, k) = (&self.m_e, &self.k_e);
         let (ma, mb) = (m[0][0], m[0][3]);
         let (ka, kb) = (k[0][0], k[0][3]);
+        let four = |v: &[f64], e: usize| -> [f64; 4] { v[2 * e..2 * e + 4].try_into().expect("4") };
         let (mut q_mq, mut qd_mq, mut qdd_stq) = (0.0, 0.0, 0.0);
         for e in 0..self.elements {
-            let o = 3 * e;
-            let qe: &[f64; 6] = qf[o..o + 6].try_into().expect("6");
-            let qde: &[f64; 6] = qdf[o..o + 6].try_into().expect("6");
-            let qdde: &[f64; 6] = qddf[o..o + 6].try_into().expect("6");
-            let mut acc = [0.0; 6];
-            let mut stiff = [0.0; 6];
-            for i in 0..6 {
-                acc[i] = qdde[i] + alpha * qde[i];
-                stiff[i] = qe[i] + beta * qde[i];
-            }
-            // Axial (0, 3) and bending (1, 2, 4, 5) parts of M and K.
-            let mut mq = [0.0; 6];
-            let mut macc = [0.0; 6];
-            let mut kq = [0.0; 6];
-            mq[0] = ma * qe[0] + mb * qe[3];
-            mq[3] = mb * qe[0] + ma * qe[3];
-            macc[0] = ma * acc[0] + mb * acc[3];
-            macc[3] = mb * acc[0] + ma * acc[3];
-            kq[0] = ka * stiff[0] + kb * stiff[3];
-            kq[3] = kb * stiff[0] + ka * stiff[3];
-            for i in BEND {
-                let (mr, kr) = (&m[i], &k[i]);
-                mq[i] = mr[1] * qe[1] + mr[2] * qe[2] + mr[4] * qe[4] + mr[5] * qe[5];
-                macc[i] = mr[1] * acc[1] + mr[2] * acc[2] + mr[4] * acc[4] + mr[5] * acc[5];
-                kq[i] = kr[1] * stiff[1] + kr[2] * stiff[2] + kr[4] * stiff[4] + kr[5] * stiff[5];
-            }
-            let stq = mul_skew(st, qe);
+            // Axial (p₁, p₂) and bending (v₁, θ₁, v₂, θ₂) parts of the
+            // element's DOFs 0..6: (0, 3) and (1, 2, 4, 5).
+            let (xa, xda, xdda) = (
+                [qa[e], qa[e + 1]],
+                [qda[e], qda[e + 1]],
+                [qdda[e], qdda[e + 1]],
+            );
+            let (xb, xdb, xddb) = (four(qb, e), four(qdb, e), four(qddb, e));
+            let acc_a: [f64; 2] = std::array::from_fn(|i| xdda[i] + alpha * xda[i]);
+            let acc_b: [f64; 4] = std::array::from_fn(|i| xddb[i] + alpha * xdb[i]);
+            let stiff_a: [f64; 2] = std::array::from_fn(|i| xa[i] + beta * xda[i]);
+            let stiff_b: [f64; 4] = std::array::from_fn(|i| xb[i] + beta * xdb[i]);
+            let axial = |a: f64, b: f64, x: &[f64; 2]| [a * x[0] + b * x[1], b * x[0] + a * x[1]];
+            let (mq_a, macc_a, kq_a) = (
+                axial(ma, mb, &xa),
+                axial(ma, mb, &acc_a),
+                axial(ka, kb, &stiff_a),
+            );
+            let (mq_b, macc_b, kq_b) = (
+                cols4(&bl.m, &xb),
+                cols4(&bl.m, &acc_b),
+                cols4(&bl.k, &stiff_b),
+            );
+            // S̃ couples axial and bending DOFs only (16 products).
+            let skew = |ya: &[f64; 2], yb: &[f64; 4]| {
+                let a = [dot4(&bl.st_ab[0], yb), dot4(&bl.st_ab[1], yb)];
+                let b: [f64; 4] =
+                    std::array::from_fn(|r| bl.st_ba[0][r] * ya[0] + bl.st_ba[1][r] * ya[1]);
+                (a, b)
+            };
+            let (stq_a, stq_b) = skew(&xa, &xb);
             // S̃ (θ̈ q + 2θ̇ q̇) in one product.
-            let mut mix = [0.0; 6];
-            for i in 0..6 {
-                mix[i] = dw * qe[i] + 2.0 * wc * qde[i];
-            }
-            let stmix = mul_skew(st, &mix);
+            let mix_a: [f64; 2] = std::array::from_fn(|i| dw * xa[i] + 2.0 * wc * xda[i]);
+            let mix_b: [f64; 4] = std::array::from_fn(|i| dw * xb[i] + 2.0 * wc * xdb[i]);
+            let (stmix_a, stmix_b) = skew(&mix_a, &mix_b);
+            // The quadratic forms in the element's DOF order 0..6.
+            let order = |a: &[f64; 2], b: &[f64; 4]| [a[0], b[0], b[1], a[1], b[2], b[3]];
+            let (qe, qde, qdde) = (order(&xa, &xb), order(&xda, &xdb), order(&xdda, &xddb));
+            let (mq, stq) = (order(&mq_a, &mq_b), order(&stq_a, &stq_b));
             for i in 0..6 {
                 q_mq += qe[i] * mq[i];
                 qd_mq += qde[i] * mq[i];
                 qdd_stq += qdde[i] * stq[i];
             }
-            let fe = &mut fq_full[o..o + 6];
-            for i in 0..6 {
-                fe[i] += macc[i] - w2s * mq[i] + kq[i] + stmix[i];
+            let fe_b = &mut fb[2 * e..2 * e + 4];
+            for i in 0..2 {
+                fa[e + i] += macc_a[i] - w2s * mq_a[i] + kq_a[i] + stmix_a[i];
+            }
+            for r in 0..4 {
+                fe_b[r] += macc_b[r] - w2s * mq_b[r] + kq_b[r] + stmix_b[r];
             }
             if terms.geometric {
                 // Geometric stiffness of the axial force P = EA (p₂ − p₁)/h.
-                let v = [qe[1], qe[2], qe[4], qe[5]];
-                let gv = mul4(g, &v);
-                let p = self.ea_h * (qe[3] - qe[0]);
-                let half =
-                    0.5 * self.ea_h * (v[0] * gv[0] + v[1] * gv[1] + v[2] * gv[2] + v[3] * gv[3]);
-                for (kk, &i) in BEND.iter().enumerate() {
-                    fe[i] += p * gv[kk];
+                let gv = cols4(&bl.g, &xb);
+                let p = self.ea_h * (xa[1] - xa[0]);
+                let half = 0.5 * self.ea_h * dot4(&xb, &gv);
+                for r in 0..4 {
+                    fe_b[r] += p * gv[r];
                 }
-                fe[0] -= half;
-                fe[3] += half;
+                fa[e] -= half;
+                fa[e + 1] += half;
             }
         }
         let fq = &mut out.f_q;
         // Link-level terms: S̄ᵀa + s̄ θ̈ − θ̇² j, and the elements'.
-        for (c, &d) in self.slot.iter().enumerate() {
+        for (c, &d) in self.split.iter().enumerate() {
             fq[c] = self.sbar_a[c] * a[0] + self.sbar_t[c] * a[1] + self.s[c] * dw - w2 * self.j[c]
                 + fq_full[d];
         }
@@ -465,20 +539,6 @@ fn mul4(g: &[[f64; 4]; 4], v: &[f64; 4]) -> [f64; 4] {
 fn quad4(g: &[[f64; 4]; 4], v: &[f64; 4]) -> f64 {
     let gv = mul4(g, v);
     v[0] * gv[0] + v[1] * gv[1] + v[2] * gv[2] + v[3] * gv[3]
-}
-
-/// S̃ x for the skew element matrix that couples axial (0, 3) and bending
-/// DOFs only: 16 multiplications.
-#[inline]
-fn mul_skew(s: &Mat6, x: &Vec6) -> Vec6 {
-    let mut y = [0.0; 6];
-    for i in [0, 3] {
-        y[i] = s[i][1] * x[1] + s[i][2] * x[2] + s[i][4] * x[4] + s[i][5] * x[5];
-    }
-    for i in BEND {
-        y[i] = s[i][0] * x[0] + s[i][3] * x[3];
-    }
-    y
 }
 
 #[cfg(test)]

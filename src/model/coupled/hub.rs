@@ -56,6 +56,27 @@ pub struct Hub {
     pub xb: f64,
 }
 
+/// An angle with its sine and cosine: the committed crank angle, whose
+/// sine and cosine come from libm, and which the next step's iterates
+/// reach by angle addition ([`Hub::near`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Angle {
+    /// The angle, rad.
+    pub phi: f64,
+    /// sin φ.
+    pub sin: f64,
+    /// cos φ.
+    pub cos: f64,
+}
+
+impl Angle {
+    /// `phi` with its sine and cosine from libm.
+    pub fn new(phi: f64) -> Self {
+        let (sin, cos) = phi.sin_cos();
+        Angle { phi, sin, cos }
+    }
+}
+
 /// Why the hub has no configuration.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[error("the rod cannot reach the guide (sin ψ = {sin_psi})")]
@@ -71,26 +92,65 @@ impl Hub {
     /// # Errors
     /// [`NoClosure`] if |sin ψ| ≥ 1 (deflections beyond any physical range).
     pub fn new(r: f64, l: f64, e: f64, xi: [f64; 4], xid: [f64; 4]) -> Result<Self, NoClosure> {
-        let (sphi, cphi) = xi[0].sin_cos();
-        Self::with_sin_cos(r, l, e, xi, xid, sphi, cphi)
+        Self::at(r, l, e, xi, xid, &Angle::new(xi[0]))
     }
 
-    /// As [`Hub::new`], with sin φ and cos φ from this hub's by the angle
+    /// As [`Hub::new`], with sin φ and cos φ from `base`'s by the angle
     /// addition of [`crate::mechanism::sin_cos_near`] (a step or a Newton
     /// iterate away: no libm call).
     ///
     /// # Errors
     /// As [`Hub::new`].
     pub fn near(
-        &self,
+        base: &Angle,
         r: f64,
         l: f64,
         e: f64,
         xi: [f64; 4],
         xid: [f64; 4],
     ) -> Result<Self, NoClosure> {
-        let (sphi, cphi) = sin_cos_near(xi[0], self.phi, self.sphi, self.cphi);
-        Self::with_sin_cos(r, l, e, xi, xid, sphi, cphi)
+        let (sin, cos) = sin_cos_near(xi[0], base.phi, base.sin, base.cos);
+        Self::with_sin_cos(r, l, e, xi, xid, sin, cos)
+    }
+
+    /// As [`Hub::new`], with the sine and cosine of `angle` (its angle
+    /// must be ξ's φ).
+    ///
+    /// # Errors
+    /// As [`Hub::new`].
+    pub fn at(
+        r: f64,
+        l: f64,
+        e: f64,
+        xi: [f64; 4],
+        xid: [f64; 4],
+        angle: &Angle,
+    ) -> Result<Self, NoClosure> {
+        debug_assert_eq!(angle.phi.to_bits(), xi[0].to_bits());
+        Self::with_sin_cos(r, l, e, xi, xid, angle.sin, angle.cos)
+    }
+
+    /// sin ψ of the rod's chord at ξ (for crank length `r`, rod length
+    /// `l`, guide offset `e`), given sin φ and cos φ: the guide's closure
+    /// alone, without the rest of the geometry.
+    ///
+    /// # Errors
+    /// [`NoClosure`] if |sin ψ| ≥ 1.
+    pub fn closure(
+        r: f64,
+        l: f64,
+        e: f64,
+        xi: &[f64; 4],
+        sphi: f64,
+        cphi: f64,
+    ) -> Result<f64, NoClosure> {
+        // The crank tip's height: the y row of A(φ) w, w = (r + p_A, v_A).
+        let tip_y = sphi * (r + xi[1]) + cphi * xi[2];
+        let spsi = (e - tip_y) / (l + xi[3]);
+        if spsi.is_nan() || spsi.abs() >= 1.0 {
+            return Err(NoClosure { sin_psi: spsi });
+        }
+        Ok(spsi)
     }
 
     fn with_sin_cos(
@@ -102,6 +162,7 @@ impl Hub {
         sphi: f64,
         cphi: f64,
     ) -> Result<Self, NoClosure> {
+        let spsi = Self::closure(r, l, e, &xi, sphi, cphi)?;
         let w = [r + xi[1], xi[2]];
         let wd = [xid[1], xid[2]];
         let rot = |v: [f64; 2]| [cphi * v[0] - sphi * v[1], sphi * v[0] + cphi * v[1]];
@@ -120,10 +181,6 @@ impl Hub {
         ];
         let kr = rot(kr_local);
         let len = l + xi[3];
-        let spsi = (e - pos[1]) / len;
-        if spsi.is_nan() || spsi.abs() >= 1.0 {
-            return Err(NoClosure { sin_psi: spsi });
-        }
         let cpsi = (1.0 - spsi * spsi).sqrt();
         let lc = len * cpsi;
         let jpsi = [-jr[1][0] / lc, -jr[1][1] / lc, -jr[1][2] / lc, -spsi / lc];
@@ -248,11 +305,11 @@ mod tests {
         let xid = [30.0, 1e-3, -2e-3, 5e-4];
         for phi0 in [0.0, 0.7, 2.0, -2.9, 4.4] {
             let xi0 = [phi0, 1e-6, -2e-5, 3e-6];
-            let base = Hub::new(r, l, e, xi0, xid).unwrap();
+            let base = Angle::new(xi0[0]);
             for d in [1e-9, -3e-6, 3e-4, -0.02, 0.049, 0.06] {
                 let xi = [phi0 + d, 2e-6, -1e-5, 4e-6];
                 let (a, b) = (
-                    base.near(r, l, e, xi, xid).unwrap(),
+                    Hub::near(&base, r, l, e, xi, xid).unwrap(),
                     Hub::new(r, l, e, xi, xid).unwrap(),
                 );
                 if d.abs() > crate::mechanism::NEAR {

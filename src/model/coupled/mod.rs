@@ -61,7 +61,7 @@ use nalgebra::{DMatrix, DVector};
 
 pub use self::body::Terms;
 use self::body::{Body, Forces, Frame, FrameMotion, HELD};
-use self::hub::Hub;
+use self::hub::{Angle, Hub};
 use super::config::{LoadConfig, ModelConfig};
 use super::state::{NodeDeflection, NodeInfo, State};
 use super::{Formulation, ModalAnalysis, StartError, StepError};
@@ -182,7 +182,9 @@ pub struct Coupled {
     fr: Forces,
     command: f64,
     time: f64,
-    hub: Hub,
+    /// The committed crank angle with its libm sine and cosine (the whole
+    /// hub is formed from it where an output needs it).
+    angle: Angle,
     /// The Newton contraction last measured, ‖Δ₂‖/‖Δ₁‖, and the steps
     /// since; 1 until measured (a step then takes two iterations at least).
     theta: f64,
@@ -360,7 +362,7 @@ impl Coupled {
             res: zero(n),
             command: 0.0,
             time: 0.0,
-            hub: Hub::default(),
+            angle: Angle::default(),
             theta: 1.0,
             theta_age: 0,
             iterations_taken: 0,
@@ -376,9 +378,11 @@ impl Coupled {
         (self.hub_at.map(|i| z[i]), self.hub_at.map(|i| zd[i]))
     }
 
-    fn hub_at_state(&self, z: &[f64], zd: &[f64]) -> Result<Hub, hub::NoClosure> {
-        let (xi, xid) = self.xi(z, zd);
-        Hub::new(self.r, self.l, self.e, xi, xid)
+    /// The committed state's hub, from the committed angle (the guide
+    /// closed there: checked when it was committed).
+    fn committed_hub(&self) -> Result<Hub, hub::NoClosure> {
+        let (xi, xid) = self.xi(&self.z, &self.zd);
+        Hub::at(self.r, self.l, self.e, xi, xid, &self.angle)
     }
 
     /// The drive torque at crank angle φ for the command.
@@ -399,7 +403,7 @@ impl Coupled {
         // current (not so for the committed state's own residual, at a
         // reset).
         let hub = match which {
-            Which::New => self.hub.near(self.r, self.l, self.e, xi, xid)?,
+            Which::New => Hub::near(&self.angle, self.r, self.l, self.e, xi, xid)?,
             Which::Committed => Hub::new(self.r, self.l, self.e, xi, xid)?,
         };
         let xidd = self.hub_at.map(|i| zdd[i]);
@@ -892,14 +896,13 @@ impl Formulation for Coupled {
         // At the start, the extrapolation has one point: hold it.
         self.zdd_prev.copy_from_slice(&self.zdd);
         self.zdd_prev2.copy_from_slice(&self.zdd);
-        self.hub = self
-            .hub_at_state(&self.z.clone(), &self.zd.clone())
-            .map_err(|_| {
-                StartError::Mass(NotPositiveDefinite {
-                    row: 0,
-                    pivot: f64::NAN,
-                })
-            })?;
+        self.angle = Angle::new(self.z[0]);
+        self.committed_hub().map_err(|_| {
+            StartError::Mass(NotPositiveDefinite {
+                row: 0,
+                pivot: f64::NAN,
+            })
+        })?;
         Ok(())
     }
 
@@ -1001,10 +1004,14 @@ impl Formulation for Coupled {
             let index = self.zn.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(fail(StepFailure::NonFinite { index }));
         }
-        // The committed hub takes sin φ and cos φ from libm: the iterates'
-        // angle addition starts from it, and a chain of additions from
-        // step to step would let their rounding errors add up.
-        let hub = self.hub_at_state(&self.zn, &self.zdn).map_err(closure)?;
+        // The committed angle takes sin φ and cos φ from libm: the
+        // iterates' angle addition starts from it, and a chain of additions
+        // from step to step would let their rounding errors add up. The
+        // guide must close at the new state; the rest of its hub is formed
+        // only where an output needs it.
+        let angle = Angle::new(self.zn[0]);
+        let (xi, _) = self.xi(&self.zn, &self.zdn);
+        Hub::closure(self.r, self.l, self.e, &xi, angle.sin, angle.cos).map_err(closure)?;
         std::mem::swap(&mut self.z, &mut self.zn);
         std::mem::swap(&mut self.zd, &mut self.zdn);
         // zdd_prev2 ← zdd_prev ← zdd ← zddn, the old zdd_prev2 becoming
@@ -1012,14 +1019,17 @@ impl Formulation for Coupled {
         std::mem::swap(&mut self.zdd_prev2, &mut self.zdd_prev);
         std::mem::swap(&mut self.zdd_prev, &mut self.zdd);
         std::mem::swap(&mut self.zdd, &mut self.zddn);
-        self.hub = hub;
+        self.angle = angle;
         self.command = command;
         self.time = time;
         Ok(())
     }
 
     fn fill(&self, s: &mut State) {
-        let hub = &self.hub;
+        // Every committed state closed (`step`, `reset`), and the hub is
+        // formed from the same numbers by the same function: no default is
+        // ever used.
+        let hub = &self.committed_hub().unwrap_or_default();
         s.phi = self.z[0];
         s.omega = self.zd[0];
         s.alpha = self.zdd[0];

@@ -1,10 +1,19 @@
-//! The KED engine's results did not move when its solver changed: runs
-//! made by flexcrank 5cd3e71 (the assembled band solve, refactorised
-//! every step) against today's (static condensation, link by link). The
-//! two solve the same linear system eliminated in another order, so they
-//! may differ by round-off only: at most 1e-12 of each column's peak over
-//! the run (round-off is ~1e-16 per step and does not grow in this damped
-//! system; measured: ≤ 4e-13).
+//! The engines' results did not move when their solvers changed.
+//!
+//! KED: runs made by flexcrank 5cd3e71 (the assembled band solve,
+//! refactorised every step) against today's (static condensation, link by
+//! link). The two solve the same linear system eliminated in another
+//! order, so they may differ by round-off only: at most 1e-12 of each
+//! column's peak over the run (round-off is ~1e-16 per step and does not
+//! grow in this damped system; measured: ≤ 4e-13).
+//!
+//! Coupled: a run made by flexcrank 87f28aa against today's. The rework
+//! after it (the element kernel over a split axial/bending layout, the hub
+//! geometry formed only for outputs, the x86-64-v3 build) keeps every
+//! operation and its order, so today's run is the same bit for bit; the
+//! test allows the same 1e-12 of the peak as KED's, the bound for a
+//! change that reorders sums (Newton's stopping rule then sees other
+//! round-off; measured: 0).
 
 use std::path::Path;
 
@@ -77,4 +86,12 @@ fn paper_case_matches_the_assembled_solver() {
 #[test]
 fn refined_offset_damped_case_matches_the_assembled_solver() {
     check("tests/data/ked-refined.yaml", "tests/data/ked-refined.csv");
+}
+
+#[test]
+fn coupled_refined_case_matches_the_earlier_solver() {
+    check(
+        "tests/data/coupled-refined.yaml",
+        "tests/data/coupled-refined.csv",
+    );
 }
