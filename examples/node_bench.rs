@@ -478,7 +478,8 @@ async fn main() {
         "  node over the floor: tick lateness p99 {:.2}x the bare loop's (mean of before and after); overruns {} against the bare loop's {} late wake-ups",
         node.median_p99 / bare_p99,
         node.overruns,
-        before.late.max(after.late)
+        // The node's run against both halves of the floor: the same time.
+        before.late + after.late
     );
     let per_wake = 0.5 * (before.cpu_per_wake_us + after.cpu_per_wake_us);
     println!(
