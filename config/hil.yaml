@@ -44,7 +44,10 @@ flexcrank:
       command_timeout: 0.1      # s, 100 missed 1 kHz commands
       max_speed: 500.0          # rad/s
       qos_depth: 10
-      publish_clock: true
+      publish_clock: false      # real hardware sends no /clock; the controller runs on wall time. And
+                                #   ros2-client's spinner subscribes /clock itself, so each sample would
+                                #   wake the node's own tokio thread (~5 % of a core at 1 kHz here).
+                                #   true for use_sim_time consumers (docs/ros2_control.md, Timing)
       busy_wait_us: 0.0         # see config/default.yaml
       publish_tf: true          # /tf of the URDF's joints; false: leave it to robot_state_publisher
       visual_rate: 30.0         # Hz of simulated time, deformed-shape markers

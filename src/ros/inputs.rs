@@ -8,6 +8,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use futures::StreamExt;
+use ros2_client::{MessageInfo, Subscription};
 
 use super::convert::crank_effort;
 use super::msgs::{Float64, JointState};
@@ -76,9 +77,46 @@ fn record_input<M: serde::Serialize>(
     }
 }
 
-/// `torque_command`: each value as it comes.
+/// A `torque_command` message, recorded, through the path.
+fn accept_torque(path: &CommandPath, rec: &Option<Recorder>, msg: &Float64, info: &MessageInfo) {
+    record_input(rec, Topic::TorqueCommand, info.source_timestamp(), msg);
+    path.offer(msg.data, "torque_command");
+}
+
+/// A `joint_commands` message, recorded: the effort of crank_joint through
+/// the path; a message without it, with mismatched arrays or a NaN is
+/// refused, counted and logged once a second (`last_warn`), and the last
+/// good command holds.
+fn accept_joint(
+    path: &CommandPath,
+    rec: &Option<Recorder>,
+    msg: &JointState,
+    info: &MessageInfo,
+    last_warn: &mut Option<Instant>,
+) {
+    record_input(rec, Topic::JointCommands, info.source_timestamp(), msg);
+    let counts = &path.counts;
+    counts.joint_received.fetch_add(1, Ordering::Relaxed);
+    match crank_effort(msg) {
+        Ok(v) => path.offer(v, "joint_commands"),
+        Err(why) => {
+            counts.received.fetch_add(1, Ordering::Relaxed);
+            counts.rejected.fetch_add(1, Ordering::Relaxed);
+            let n = counts.joint_refused.fetch_add(1, Ordering::Relaxed) + 1;
+            if last_warn.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
+                log::warn!(
+                    "refused a joint_commands message: {why} ({n} refused so far); holding the last good command"
+                );
+                *last_warn = Some(Instant::now());
+            }
+        }
+    }
+}
+
+/// `torque_command` as a task, each value as it comes (lockstep: each
+/// command is a tick, which the tick thread waits for).
 pub async fn torque_commands(
-    sub: ros2_client::Subscription<Float64>,
+    sub: Subscription<Float64>,
     path: Arc<CommandPath>,
     rec: Option<Recorder>,
 ) {
@@ -86,16 +124,13 @@ pub async fn torque_commands(
     futures::pin_mut!(stream);
     while let Some(r) = stream.next().await {
         let Ok((msg, info)) = r else { continue };
-        record_input(&rec, Topic::TorqueCommand, info.source_timestamp(), &msg);
-        path.offer(msg.data, "torque_command");
+        accept_torque(&path, &rec, &msg, &info);
     }
 }
 
-/// `joint_commands`: the effort of crank_joint; a message without it,
-/// with mismatched arrays or a NaN is refused, counted and logged once a
-/// second, and the last good command holds.
+/// `joint_commands` as a task (lockstep), as [`torque_commands`].
 pub async fn joint_commands(
-    sub: ros2_client::Subscription<JointState>,
+    sub: Subscription<JointState>,
     path: Arc<CommandPath>,
     rec: Option<Recorder>,
 ) {
@@ -104,21 +139,64 @@ pub async fn joint_commands(
     let mut last_warn: Option<Instant> = None;
     while let Some(r) = stream.next().await {
         let Ok((msg, info)) = r else { continue };
-        record_input(&rec, Topic::JointCommands, info.source_timestamp(), &msg);
-        let counts = &path.counts;
-        counts.joint_received.fetch_add(1, Ordering::Relaxed);
-        match crank_effort(&msg) {
-            Ok(v) => path.offer(v, "joint_commands"),
-            Err(why) => {
-                counts.received.fetch_add(1, Ordering::Relaxed);
-                counts.rejected.fetch_add(1, Ordering::Relaxed);
-                let n = counts.joint_refused.fetch_add(1, Ordering::Relaxed) + 1;
-                if last_warn.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
-                    log::warn!(
-                        "refused a joint_commands message: {why} ({n} refused so far); holding the last good command"
-                    );
-                    last_warn = Some(Instant::now());
+        accept_joint(&path, &rec, &msg, &info, &mut last_warn);
+    }
+}
+
+/// The most samples one [`CommandPoll::poll`] takes from a topic: a
+/// sender flooding the node cannot hold the tick thread (the rest wait
+/// for the next tick; keep-last QoS bounds them anyway).
+const POLL_MAX: usize = 256;
+
+/// Both command topics, taken by the tick thread itself at each tick in
+/// real time: a command then wakes no thread of the node (with the
+/// subscriptions on a tokio task, RustDDS woke the runtime's thread about
+/// twice per command). A command is applied from the tick after it
+/// arrived either way. Within one tick, joint_commands' messages are
+/// taken after torque_command's, so that its value wins.
+pub struct CommandPoll {
+    torque: Subscription<Float64>,
+    joint: Subscription<JointState>,
+    path: Arc<CommandPath>,
+    rec: Option<Recorder>,
+    last_warn: Option<Instant>,
+}
+
+impl CommandPoll {
+    /// The poll of these subscriptions into `path`, recording to `rec`.
+    pub fn new(
+        torque: Subscription<Float64>,
+        joint: Subscription<JointState>,
+        path: Arc<CommandPath>,
+        rec: Option<Recorder>,
+    ) -> Self {
+        CommandPoll {
+            torque,
+            joint,
+            path,
+            rec,
+            last_warn: None,
+        }
+    }
+
+    /// Takes the commands that arrived since the last call, in order of
+    /// arrival per topic (a sample that does not decode is skipped, as the
+    /// tasks skip it).
+    pub fn poll(&mut self) {
+        for _ in 0..POLL_MAX {
+            match self.torque.take() {
+                Ok(Some((msg, info))) => accept_torque(&self.path, &self.rec, &msg, &info),
+                Ok(None) => break,
+                Err(_) => continue,
+            }
+        }
+        for _ in 0..POLL_MAX {
+            match self.joint.take() {
+                Ok(Some((msg, info))) => {
+                    accept_joint(&self.path, &self.rec, &msg, &info, &mut self.last_warn)
                 }
+                Ok(None) => break,
+                Err(_) => continue,
             }
         }
     }

@@ -17,7 +17,7 @@ use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceT
 
 use super::args::Names;
 use super::convert::StateContext;
-use super::inputs::{joint_commands, torque_commands, CommandPath};
+use super::inputs::{joint_commands, torque_commands, CommandPath, CommandPoll};
 use super::msgs::*;
 use super::outputs::Outputs;
 use super::pacer::{pin_to, AffinityError};
@@ -315,13 +315,46 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         nodes: sim.node_info().to_vec(),
         source: model.torque.source,
     };
-    // The tick loop.
+    // Commands in: torque_command and joint_commands feed one path. In
+    // lockstep each command is a tick, which the tick thread waits for:
+    // tasks take them as they come. In real time the tick thread takes
+    // them itself at each tick (`CommandPoll`), which wakes no other
+    // thread per command.
     let commands = Arc::new(Commands::default());
     let (lock_tx, lock_rx) = std::sync::mpsc::sync_channel::<f64>(1024);
+    let path = Arc::new(CommandPath {
+        counts: Arc::clone(&commands),
+        lockstep: nc.lockstep.then_some(lock_tx),
+        max_torque: nc.max_torque,
+        last_warn: Mutex::new(None),
+    });
+    let (tasks, poll) = if nc.lockstep {
+        let cmd_task = torque_commands(sub_cmd, Arc::clone(&path), recorder.clone());
+        let joint_task = joint_commands(sub_joint, path, recorder.clone());
+        (Some((cmd_task, joint_task)), None)
+    } else {
+        let mut poll = CommandPoll::new(sub_cmd, sub_joint, path, recorder.clone());
+        let poll: Box<dyn FnMut() + Send> = Box::new(move || poll.poll());
+        (None, Some(poll))
+    };
+    let command_tasks = async move {
+        match tasks {
+            Some((a, b)) => {
+                tokio::select! {
+                    _ = a => {},
+                    _ = b => {},
+                }
+            }
+            None => std::future::pending().await,
+        }
+    };
+
+    // The tick loop.
     let (ctl_tx, ctl_rx) = std::sync::mpsc::channel::<Control>();
     let (out_tx, out_rx) = tokio::sync::mpsc::channel::<Output>(256);
     let io = TickerIo {
         commands: Arc::clone(&commands),
+        poll,
         lockstep: lock_rx,
         control: ctl_rx,
         output: out_tx,
@@ -333,16 +366,6 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
             .name("flexcrank-tick".into())
             .spawn(move || ticker::run(sim, ticker_nc, io)),
     )?;
-
-    // Commands in: torque_command and joint_commands feed one path.
-    let path = Arc::new(CommandPath {
-        counts: Arc::clone(&commands),
-        lockstep: nc.lockstep.then_some(lock_tx),
-        max_torque: nc.max_torque,
-        last_warn: Mutex::new(None),
-    });
-    let cmd_task = torque_commands(sub_cmd, Arc::clone(&path), recorder.clone());
-    let joint_task = joint_commands(sub_joint, path, recorder.clone());
 
     // States out.
     let last = Arc::new(Mutex::new(None::<Diag>));
@@ -422,8 +445,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
 
     let work = async {
         tokio::select! {
-            _ = cmd_task => {},
-            _ = joint_task => {},
+            _ = command_tasks => {},
             _ = pub_task => {},
             _ = reset_task => {},
             _ = pause_task => {},

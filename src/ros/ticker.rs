@@ -137,6 +137,11 @@ pub enum Output {
 pub struct TickerIo {
     /// Latest command (real-time modes).
     pub commands: Arc<Commands>,
+    /// In real time, what takes the commands that arrived since the last
+    /// tick into `commands`, called at each tick (the node's: its command
+    /// subscriptions; `None` in lockstep, or where something else fills
+    /// `commands`).
+    pub poll: Option<Box<dyn FnMut() + Send>>,
     /// Lockstep commands, one tick each.
     pub lockstep: Receiver<f64>,
     /// Control requests.
@@ -147,7 +152,7 @@ pub struct TickerIo {
 
 /// Runs the tick loop on `sim` until [`Control::Shutdown`] or until the
 /// output channel closes.
-pub fn run(mut sim: Simulator, nc: NodeConfig, io: TickerIo) {
+pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
     let period = 1.0 / nc.publish_rate;
     let uses_command = sim.config().torque.source.uses_command();
     let mut status = Status::Running;
@@ -206,6 +211,10 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, io: TickerIo) {
                         message.clear();
                         last_command_time = None;
                         command = 0.0;
+                        // Commands sent before the reset do not outlive it.
+                        if let Some(poll) = &mut io.poll {
+                            poll();
+                        }
                         let _ = io.commands.take();
                         log::info!("reset to the initial state");
                     }
@@ -252,6 +261,9 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, io: TickerIo) {
                 if late_ns > p.period_ns() {
                     overruns += 1;
                 }
+            }
+            if let Some(poll) = &mut io.poll {
+                poll();
             }
             if let Some(c) = io.commands.take() {
                 command = c;
