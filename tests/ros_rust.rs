@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use flexcrank::ros::msgs::{
-    DiagnosticStatus, Float64, MechanismState, TriggerRequest, TriggerResponse,
+    DiagnosticStatus, Float64, JointState, MechanismState, TriggerRequest, TriggerResponse,
 };
 use flexcrank::ros::topics::{best_effort, reliable};
 use ros2_client::{Name, ServiceMapping, ServiceTypeName};
@@ -85,6 +85,80 @@ async fn lockstep_advances_one_period_per_command() {
             .expect("lockstep still reports diagnostics");
     }
     assert!(ms.take().unwrap().is_none(), "a state without a command");
+    peer.close().await;
+    let (code, _) = stop_in_async(&mut node, libc::SIGTERM);
+    assert_eq!(code, Some(0), "{}", node.stderr());
+}
+
+/// In real time the tick thread takes joint_commands itself (as
+/// torque_command): a good message's crank_joint effort is the command the
+/// next states apply, a message without crank_joint is refused and counted,
+/// and the good value holds.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
+async fn joint_commands_in_real_time() {
+    // A long watchdog: the held command must not time out while the test
+    // waits for a diagnostics report.
+    let mut node = start_node(
+        46,
+        &[
+            "node",
+            "--config",
+            &hil(),
+            "--ros-args",
+            "-p",
+            "node.command_timeout:=30.0",
+        ],
+    );
+    let mut peer = RustPeer::new(46, "joint_peer");
+    let joint =
+        peer.publisher::<JointState>("/joint_commands", "sensor_msgs", "JointState", reliable(1));
+    let ms = peer.states("/mechanism_state");
+    let diag = peer.diagnostics();
+    peer.wait_matched(None, Some(&ms)).await;
+    tokio::time::timeout(
+        Duration::from_secs(10),
+        joint.wait_for_subscription(&peer.node),
+    )
+    .await
+    .expect("the node subscribes to joint_commands");
+    let message = |name: &str, effort: f64| JointState {
+        name: vec![name.into()],
+        effort: vec![effort],
+        ..JointState::default()
+    };
+    // Sent until a state applies it (the first may go out before the
+    // match is complete on the node's side).
+    let mut applied = None;
+    let t = Instant::now();
+    while applied.is_none() && t.elapsed() < Duration::from_secs(10) {
+        joint.publish(message("crank_joint", 0.015)).unwrap();
+        applied = next_where(&ms, Duration::from_millis(50), |m| {
+            m.torque_command == 0.015
+        })
+        .await;
+    }
+    assert!(applied.is_some(), "the crank_joint effort is applied");
+    // A message for another joint only: refused, counted, the value holds.
+    for _ in 0..20 {
+        joint.publish(message("slider_joint", 1.0)).unwrap();
+        tokio::time::sleep(Duration::from_micros(500)).await;
+    }
+    let d = next_where(&diag, Duration::from_secs(5), |d| {
+        diag_value(d, "joint_commands_refused") != "0"
+    })
+    .await
+    .expect("diagnostics count the refused messages");
+    assert!(
+        diag_value(&d, "joint_commands_received")
+            .parse::<u64>()
+            .unwrap()
+            >= 2
+    );
+    let m = next_where(&ms, Duration::from_secs(2), |_| true)
+        .await
+        .unwrap();
+    assert_eq!(m.torque_command, 0.015, "the good command holds");
     peer.close().await;
     let (code, _) = stop_in_async(&mut node, libc::SIGTERM);
     assert_eq!(code, Some(0), "{}", node.stderr());
