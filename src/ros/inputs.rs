@@ -183,21 +183,27 @@ impl CommandPoll {
     /// arrival per topic (a sample that does not decode is skipped, as the
     /// tasks skip it).
     pub fn poll(&mut self) {
-        for _ in 0..POLL_MAX {
-            match self.torque.take() {
-                Ok(Some((msg, info))) => accept_torque(&self.path, &self.rec, &msg, &info),
-                Ok(None) => break,
-                Err(_) => continue,
-            }
-        }
-        for _ in 0..POLL_MAX {
-            match self.joint.take() {
-                Ok(Some((msg, info))) => {
-                    accept_joint(&self.path, &self.rec, &msg, &info, &mut self.last_warn)
-                }
-                Ok(None) => break,
-                Err(_) => continue,
-            }
+        let (path, rec) = (&self.path, &self.rec);
+        drain(&self.torque, |msg, info| {
+            accept_torque(path, rec, &msg, &info)
+        });
+        let last_warn = &mut self.last_warn;
+        drain(&self.joint, |msg, info| {
+            accept_joint(path, rec, &msg, &info, last_warn)
+        });
+    }
+}
+
+/// Takes up to [`POLL_MAX`] samples waiting in `sub`, each to `accept`.
+fn drain<M: 'static + serde::de::DeserializeOwned>(
+    sub: &Subscription<M>,
+    mut accept: impl FnMut(M, MessageInfo),
+) {
+    for _ in 0..POLL_MAX {
+        match sub.take() {
+            Ok(Some((msg, info))) => accept(msg, info),
+            Ok(None) => break,
+            Err(_) => continue,
         }
     }
 }
