@@ -16,6 +16,16 @@
 //! by one back-substitution. The result is the assembled solve's (the same
 //! linear system, eliminated in another order): equal to round-off, at a
 //! cost linear in the DOFs with no per-step factorisation of the band.
+//!
+//! A small link (an interior of up to [`DENSE_MAX`] DOFs, a rod of up to 16
+//! elements) goes one step further. Its condensed residual and interior
+//! solve are linear in the rotated node vectors and the rigid field's four
+//! scalars, with constant coefficients: they are formed once, column by
+//! column, by the same core solve, and a step is one product with them
+//! (`Products`), in place of the element loop and the core's inverse.
+//! Measured (best of 21 interleaved `simulate` runs, 2026-12-18): −18 % on
+//! the paper mesh, −29 % with an 8-element rod. It sums in another order:
+//! the paper case moves by 1.5e-13 of a column's peak (`tests/reference.rs`).
 
 // Small dense kernels index several arrays with the same offsets.
 #![allow(clippy::needless_range_loop)]
@@ -24,7 +34,7 @@ use crate::fem::beam::{mul_decoupled, Mat6};
 use crate::fem::link::{Kind, LinkLayout, Role};
 use crate::fem::mesh::{Link, LinkField, Mesh, FIXED};
 use crate::fem::system::{LinearSystem, Rayleigh};
-use crate::solver::condensed::Condensed;
+use crate::solver::condensed::{Condensed, DENSE_MAX};
 use crate::solver::dense::ldlt_solve;
 use crate::solver::newmark::{Newmark, StepFailure};
 
@@ -57,6 +67,72 @@ struct LinkPart {
     ri: Vec<f64>,
     t: Vec<f64>,
     ab: Vec<f64>,
+    /// Scratch: the condensed boundary residual r_b − Uᵀ E⁻¹ r_I.
+    sb: Vec<f64>,
+    /// A small link's step as products with constant columns, in place of
+    /// the residual and the core solve (see [`Products`]).
+    products: Option<Products>,
+}
+
+/// A small link's residual and core solve as products with constant
+/// matrices. The outputs, E⁻¹ r_I and the condensed boundary residual
+/// r_b − Uᵀ E⁻¹ r_I, are linear in the inputs: the link-frame node vector
+/// y = βṽ + x̃, the node vector ṽ when α ≠ 0, and the rigid field's a₀
+/// along the link, ω², a₀ across it and ω̇ (r = −(K y + α M ṽ + M ẍ₀), and
+/// ẍ₀ is linear in those four). So each input's column of outputs is
+/// computed once, by the core solve; a step is one matrix-vector product.
+/// The axial and bending parts do not couple, so that product is two
+/// dense blocks: the axial outputs (interior, then boundary) from the
+/// axial inputs (the nodes' p, then a₀ along and ω²), and the bending
+/// outputs from the bending inputs (the nodes' (v, θ), then a₀ across and
+/// ω̇).
+#[derive(Debug, Clone)]
+struct Products {
+    blocks: [Block; 2],
+    /// Whether ṽ is an input (α ≠ 0).
+    damped: bool,
+}
+
+/// One dense block of [`Products`].
+#[derive(Debug, Clone)]
+struct Block {
+    /// The rows in groups of 4: for each group, for each input, the 4
+    /// rows' entries (the last group padded with zero rows).
+    a: Vec<[f64; 4]>,
+    /// The interior index of each row (the boundary's offset by n_I;
+    /// `NONE` for a padding row).
+    place: Vec<usize>,
+    /// Scratch: the inputs.
+    inp: Vec<f64>,
+}
+
+impl Block {
+    /// Each row's sum over the inputs in their order (four rows at a
+    /// time), placed into `ri` and `sb`.
+    #[inline]
+    fn apply(&self, ri: &mut [f64], sb: &mut [f64]) {
+        let ni = ri.len();
+        let w = self.inp.len();
+        for (group, places) in self
+            .a
+            .chunks_exact(w.max(1))
+            .zip(self.place.chunks_exact(4))
+        {
+            let mut acc = [0.0; 4];
+            for (a, &x) in group.iter().zip(&self.inp) {
+                for l in 0..4 {
+                    acc[l] += a[l] * x;
+                }
+            }
+            for (&v, &p) in acc.iter().zip(places) {
+                if p < ni {
+                    ri[p] = v;
+                } else if p != NONE {
+                    sb[p - ni] = v;
+                }
+            }
+        }
+    }
 }
 
 /// No border index.
@@ -118,6 +194,7 @@ impl LinkPart {
         link: Link,
         cm: f64,
         ck: f64,
+        alpha: f64,
         border_of: &[usize],
     ) -> Result<Self, crate::fem::band::NotPositiveDefinite> {
         let (m_e, k_e, h) = mesh.element_matrices(link);
@@ -168,6 +245,9 @@ impl LinkPart {
             })
             .collect();
         let n_local = 3 * (last + 1);
+        let mut cond = cond;
+        let products =
+            (ni <= DENSE_MAX).then(|| Products::new(&layout, &m_e, &k_e, h, &mut cond, alpha));
         Ok(LinkPart {
             h,
             m_e,
@@ -182,6 +262,8 @@ impl LinkPart {
             ri: vec![0.0; ni],
             t: vec![0.0; nb],
             ab: vec![0.0; nb],
+            sb: vec![0.0; nb],
+            products,
             layout,
         })
     }
@@ -223,6 +305,32 @@ impl LinkPart {
         }
     }
 
+    /// E⁻¹ r_I into `ri` and the condensed boundary residual into `sb`:
+    /// by the products where the link has them, else by the residual and
+    /// the core solve.
+    fn condense(&mut self, xt: &[f64], vt: &[f64], damping: Rayleigh, f: &LinkField) {
+        if let Some(pr) = self.products.as_mut() {
+            pr.apply(
+                &self.node_dofs,
+                xt,
+                vt,
+                damping.beta,
+                f,
+                &mut self.ri,
+                &mut self.sb,
+            );
+            return;
+        }
+        self.residual(xt, vt, damping, f);
+        for (p, &d) in self.layout.interior().iter().enumerate() {
+            self.ri[p] = self.r[d];
+        }
+        self.cond.solve_core(&mut self.ri, &mut self.t);
+        for ((sb, &d), t) in self.sb.iter_mut().zip(self.layout.boundary()).zip(&self.t) {
+            *sb = self.r[d] - t;
+        }
+    }
+
     /// Adds this link's condensed boundary matrix and residual, rotated
     /// into the global border DOFs, to `dense` and `rhs`.
     fn add_border(
@@ -236,8 +344,7 @@ impl LinkPart {
         for (i, gi) in self.bnodes.iter().enumerate() {
             // The condensed boundary residual r_b − S_bI S_II⁻¹ r_I, to global.
             let o = 2 * i;
-            let d = self.layout.boundary();
-            let sv = [self.r[d[o]] - self.t[o], self.r[d[o + 1]] - self.t[o + 1]];
+            let sv = [self.sb[o], self.sb[o + 1]];
             let g = [c * sv[0] - sn * sv[1], sn * sv[0] + c * sv[1]];
             for (&gi, gv) in gi.iter().zip(g) {
                 if gi != NONE {
@@ -271,6 +378,155 @@ impl LinkPart {
     }
 }
 
+impl Products {
+    /// The matrices of a link of layout `layout`, element matrices `m_e`,
+    /// `k_e` and element length `h`, by its condensed core `cond` (whose
+    /// scratch this uses), for mass damping `alpha`.
+    fn new(
+        layout: &LinkLayout,
+        m_e: &Mat6,
+        k_e: &Mat6,
+        h: f64,
+        cond: &mut Condensed,
+        alpha: f64,
+    ) -> Self {
+        let n = 3 * (layout.elements() + 1);
+        // The link's M and K over all its local DOFs, dense.
+        let (mut m, mut k) = (vec![0.0; n * n], vec![0.0; n * n]);
+        for e in 0..layout.elements() {
+            let o = 3 * e;
+            for i in 0..6 {
+                for j in 0..6 {
+                    m[(o + i) * n + o + j] += m_e[i][j];
+                    k[(o + i) * n + o + j] += k_e[i][j];
+                }
+            }
+        }
+        let damped = alpha != 0.0;
+        // Each block's inputs, as the r of a unit input: −K e_j (zero for a
+        // held DOF, whose y is zero), −α M e_j, then −M b for the rigid
+        // fields b (ẍ₀ per unit of the scalar, at s = h·node).
+        let unit = |a: &[f64], j: usize, scale: f64| -> Vec<f64> {
+            if layout.role(j) == Role::Fixed {
+                vec![0.0; n]
+            } else {
+                (0..n).map(|i| scale * a[i * n + j]).collect()
+            }
+        };
+        let rigid = |field: &dyn Fn(usize, f64) -> f64| -> Vec<f64> {
+            let b: Vec<f64> = (0..n).map(|d| field(d, h * (d / 3) as f64)).collect();
+            (0..n)
+                .map(|i| -(0..n).map(|j| m[i * n + j] * b[j]).sum::<f64>())
+                .collect()
+        };
+        let inputs = |axial: bool| -> Vec<Vec<f64>> {
+            let dofs: Vec<usize> = (0..n).filter(|d| (d % 3 == 0) == axial).collect();
+            let mut r: Vec<Vec<f64>> = dofs.iter().map(|&j| unit(&k, j, -1.0)).collect();
+            if damped {
+                r.extend(dofs.iter().map(|&j| unit(&m, j, -alpha)));
+            }
+            if axial {
+                r.push(rigid(&|d, _| if d % 3 == 0 { 1.0 } else { 0.0 }));
+                r.push(rigid(&|d, s| if d % 3 == 0 { -s } else { 0.0 }));
+            } else {
+                r.push(rigid(&|d, _| if d % 3 == 1 { 1.0 } else { 0.0 }));
+                r.push(rigid(&|d, s| match d % 3 {
+                    1 => s,
+                    2 => 1.0,
+                    _ => 0.0,
+                }));
+            }
+            r
+        };
+        let (interior, boundary) = (layout.interior(), layout.boundary());
+        let (ni, nb) = (interior.len(), boundary.len());
+        // Every column's outputs, in the order of `ri` then `sb`.
+        let mut column = |r: &[f64]| -> Vec<f64> {
+            let mut x: Vec<f64> = interior.iter().map(|&d| r[d]).collect();
+            let mut t = vec![0.0; nb];
+            cond.solve_core(&mut x, &mut t);
+            x.extend(boundary.iter().zip(&t).map(|(&d, t)| r[d] - t));
+            x
+        };
+        let blocks = [true, false].map(|axial| {
+            let cols: Vec<Vec<f64>> = inputs(axial).iter().map(|r| column(r)).collect();
+            // Rows: the interior's of this part, then the boundary's.
+            let is_axial = |d: usize| d.is_multiple_of(3);
+            let mut place: Vec<usize> = (0..ni)
+                .filter(|&p| is_axial(interior[p]) == axial)
+                .collect();
+            place.extend(
+                (0..nb)
+                    .filter(|&q| is_axial(boundary[q]) == axial)
+                    .map(|q| ni + q),
+            );
+            let rows = place.len();
+            place.resize(rows.next_multiple_of(4), NONE);
+            let a = place
+                .chunks_exact(4)
+                .flat_map(|g| {
+                    cols.iter().map(move |c| {
+                        std::array::from_fn(|l| if g[l] == NONE { 0.0 } else { c[g[l]] })
+                    })
+                })
+                .collect();
+            // The other part's rows take nothing from these inputs.
+            debug_assert!((0..ni + nb)
+                .filter(|p| !place.contains(p))
+                .all(|p| cols.iter().all(|c| c[p] == 0.0)));
+            Block {
+                a,
+                place,
+                inp: vec![0.0; cols.len()],
+            }
+        });
+        Products { blocks, damped }
+    }
+
+    /// E⁻¹ r_I into `ri` and r_b − Uᵀ E⁻¹ r_I into `sb`, for the predicted
+    /// global state (`xt`, `vt`) of the nodes `node_dofs` and the rigid
+    /// field `f`, stiffness damping `beta`.
+    #[allow(clippy::too_many_arguments)]
+    fn apply(
+        &mut self,
+        node_dofs: &[[usize; 3]],
+        xt: &[f64],
+        vt: &[f64],
+        beta: f64,
+        f: &LinkField,
+        ri: &mut [f64],
+        sb: &mut [f64],
+    ) {
+        let get = |a: &[f64], d: usize| if d == FIXED { 0.0 } else { a[d] };
+        let (c, sn) = (f.cos, f.sin);
+        let nn = node_dofs.len();
+        let [ax, bend] = &mut self.blocks;
+        let (ya, yb) = (&mut ax.inp, &mut bend.inp);
+        for (k, dofs) in node_dofs.iter().enumerate() {
+            let g = dofs.map(|d| beta * get(vt, d) + get(xt, d));
+            ya[k] = c * g[0] + sn * g[1];
+            yb[2 * k] = -sn * g[0] + c * g[1];
+            yb[2 * k + 1] = g[2];
+        }
+        let (mut oa, mut ob) = (nn, 2 * nn);
+        if self.damped {
+            for (k, dofs) in node_dofs.iter().enumerate() {
+                let g = dofs.map(|d| get(vt, d));
+                ya[nn + k] = c * g[0] + sn * g[1];
+                yb[2 * nn + 2 * k] = -sn * g[0] + c * g[1];
+                yb[2 * nn + 2 * k + 1] = g[2];
+            }
+            (oa, ob) = (2 * nn, 4 * nn);
+        }
+        ya[oa] = f.a0_axial;
+        ya[oa + 1] = f.ang_vel * f.ang_vel;
+        yb[ob] = f.a0_transverse;
+        yb[ob + 1] = f.ang_acc;
+        ax.apply(ri, sb);
+        bend.apply(ri, sb);
+    }
+}
+
 impl CondensedKed {
     /// The integrator for `mesh` with time step `dt`, at rest.
     ///
@@ -295,8 +551,8 @@ impl CondensedKed {
             border_of[g] = i;
         }
         let links = [
-            LinkPart::new(mesh, Link::Crank, cm, ck, &border_of)?,
-            LinkPart::new(mesh, Link::Rod, cm, ck, &border_of)?,
+            LinkPart::new(mesh, Link::Crank, cm, ck, damping.alpha, &border_of)?,
+            LinkPart::new(mesh, Link::Rod, cm, ck, damping.alpha, &border_of)?,
         ];
         Ok(CondensedKed {
             scheme,
@@ -379,11 +635,7 @@ impl CondensedKed {
         }
         self.rhs.fill(0.0);
         for (part, f) in self.links.iter_mut().zip([crank, rod]) {
-            part.residual(&self.xt, &self.vt, self.damping, f);
-            for (p, &d) in part.layout.interior().iter().enumerate() {
-                part.ri[p] = part.r[d];
-            }
-            part.cond.solve_core(&mut part.ri, &mut part.t);
+            part.condense(&self.xt, &self.vt, self.damping, f);
             part.add_border(f.cos, f.sin, &mut self.dense, &mut self.rhs);
         }
         let cm = 1.0 + gamma * dt * self.damping.alpha;
@@ -437,5 +689,87 @@ impl CondensedKed {
         std::mem::swap(&mut self.v, &mut self.vt);
         std::mem::swap(&mut self.a, &mut self.an);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::config::ModelConfig;
+    use crate::model::ked::KedModel;
+
+    /// The products against the residual and core solve they replace, on
+    /// the same links and inputs: 200 steps from rest under moving frames
+    /// and rigid fields, with and without mass damping, with an interior
+    /// crank node and an 8-element rod. The two compute the same linear
+    /// map in another order, so they agree to round-off: within 1e-12 of
+    /// the largest displacement and velocity (measured: 5e-14 and 2e-13).
+    /// The accelerations are not compared: those of the stiff axial modes
+    /// are small differences of large terms (the elastic force against the
+    /// inertial load), and the two orders agree on them to ~1e-10 of their
+    /// peak only; they reach x and v through βΔt² and γΔt.
+    #[test]
+    fn products_equal_the_residual_and_core_solve() {
+        for alpha in [0.0, 20.0] {
+            let cfg = ModelConfig::paper_max_stiffness()
+                .edited(|r| {
+                    r.mesh.n_crank = 2;
+                    r.mesh.n_rod = 8;
+                    r.slider.offset = 0.03;
+                    r.damping.alpha = alpha;
+                })
+                .unwrap();
+            let model = KedModel::new(&cfg);
+            let mut fast = CondensedKed::new(
+                model.mesh(),
+                cfg.dt,
+                Newmark::AVERAGE_ACCELERATION,
+                model.damping(),
+            )
+            .unwrap();
+            assert!(fast.links.iter().all(|l| l.products.is_some()));
+            let mut slow = fast.clone();
+            for l in &mut slow.links {
+                l.products = None;
+            }
+            for step in 0..200 {
+                let t = step as f64 * cfg.dt;
+                // A crank turning at 300 rad/s and speeding up, its rod
+                // swinging: frames, accelerations and speeds all change.
+                let (phi, psi) = (0.3 + 300.0 * t, 0.2 * (40.0 * t).sin());
+                let crank = LinkField {
+                    cos: phi.cos(),
+                    sin: phi.sin(),
+                    a0_axial: 0.0,
+                    a0_transverse: 0.0,
+                    ang_vel: 300.0 + 5e3 * t,
+                    ang_acc: 5e3,
+                };
+                let rod = LinkField {
+                    cos: psi.cos(),
+                    sin: psi.sin(),
+                    a0_axial: -9e3 * phi.cos(),
+                    a0_transverse: 9e3 * phi.sin(),
+                    ang_vel: 8.0 * (40.0 * t).cos(),
+                    ang_acc: -320.0 * (40.0 * t).sin(),
+                };
+                for ked in [&mut fast, &mut slow] {
+                    ked.step(&crank, &rod, -8e3 * phi.cos(), 0.5).unwrap();
+                }
+            }
+            for (name, a, b) in [("x", fast.x(), slow.x()), ("v", fast.v(), slow.v())] {
+                let peak = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let diff = a
+                    .iter()
+                    .zip(b)
+                    .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+                assert!(peak > 0.0, "alpha {alpha}: {name} moved");
+                assert!(
+                    diff <= 1e-12 * peak,
+                    "alpha {alpha}: {name} differs by {:.2e} of its peak",
+                    diff / peak
+                );
+            }
+        }
     }
 }
