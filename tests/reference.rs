@@ -2,10 +2,12 @@
 //!
 //! KED: runs made by flexcrank 5cd3e71 (the assembled band solve,
 //! refactorised every step) against today's (static condensation, link by
-//! link). The two solve the same linear system eliminated in another
-//! order, so they may differ by round-off only: at most 1e-12 of each
-//! column's peak over the run (round-off is ~1e-16 per step and does not
-//! grow in this damped system; measured: ≤ 4e-13).
+//! link, each small link's step as one product with constant matrices:
+//! `model::ked::step`). The two solve the same linear system eliminated
+//! and summed in another order, so they may differ by round-off only: at
+//! most 1e-12 of each column's peak over the run (round-off is ~1e-16 per
+//! step and does not grow in these damped systems; measured: 1.5e-13 on
+//! the paper case, 5.4e-13 on the refined one).
 //!
 //! Coupled: a run made by flexcrank 87f28aa against today's. The rework
 //! after it (the element kernel over a split axial/bending layout, the hub

@@ -17,7 +17,7 @@
 //! linear system, eliminated in another order): equal to round-off, at a
 //! cost linear in the DOFs with no per-step factorisation of the band.
 //!
-//! A small link (an interior of up to [`DENSE_MAX`] DOFs, a rod of up to 16
+//! A link of up to `PRODUCTS_MAX` interior DOFs (a rod of up to 16
 //! elements) goes one step further. Its condensed residual and interior
 //! solve are linear in the rotated node vectors and the rigid field's four
 //! scalars, with constant coefficients: they are formed once, column by
@@ -37,6 +37,17 @@ use crate::fem::system::{LinearSystem, Rayleigh};
 use crate::solver::condensed::{Condensed, DENSE_MAX};
 use crate::solver::dense::ldlt_solve;
 use crate::solver::newmark::{Newmark, StepFailure};
+
+/// The largest interior (in DOFs) whose link steps by [`Products`]; a
+/// larger one steps by its element loop and core solve. Set by accuracy,
+/// not speed. A product sums terms that cancel (see [`Products`]), and
+/// its round-off grows with the link: against the assembled band solve of
+/// flexcrank 5cd3e71 (the paper's preset, undamped, 1 s), products leave
+/// 4e-13 of a column's peak at 4 rod elements, 2.1e-12 at 8 and at 16
+/// (the element loop: 2e-13, 8e-13, 1.9e-12), but 1.9e-10 at 32 over
+/// 0.5 s (the element loop: 6e-12). (Products would still be faster there:
+/// −40 % at 32 elements, −8 % at 64.)
+const PRODUCTS_MAX: usize = DENSE_MAX;
 
 /// The global joint DOFs the links meet at: u_A, w_A, u_B.
 const BORDER: usize = 3;
@@ -247,7 +258,7 @@ impl LinkPart {
         let n_local = 3 * (last + 1);
         let mut cond = cond;
         let products =
-            (ni <= DENSE_MAX).then(|| Products::new(&layout, &m_e, &k_e, h, &mut cond, alpha));
+            (ni <= PRODUCTS_MAX).then(|| Products::new(&layout, &m_e, &k_e, h, &mut cond, alpha));
         Ok(LinkPart {
             h,
             m_e,
@@ -701,20 +712,25 @@ mod tests {
     /// The products against the residual and core solve they replace, on
     /// the same links and inputs: 200 steps from rest under moving frames
     /// and rigid fields, with and without mass damping, with an interior
-    /// crank node and an 8-element rod. The two compute the same linear
-    /// map in another order, so they agree to round-off: within 1e-12 of
-    /// the largest displacement and velocity (measured: 5e-14 and 2e-13).
+    /// crank node and a rod of 8 or 16 elements (the largest that steps by
+    /// products). The two compute the same linear
+    /// map in another order, so they agree to round-off: within 1e-11 of
+    /// the largest displacement and velocity. Measured: x 3e-14 to 5e-14,
+    /// v 1.5e-13 and 3e-13 at 8 elements, 2e-12 at 16 (the stiff axial
+    /// modes' accelerations are small differences of large terms, see
+    /// below, and the two orders round them differently). A 1e-6 error in
+    /// one input (ω²) shows as 1.3e-10 in x.
     /// The accelerations are not compared: those of the stiff axial modes
     /// are small differences of large terms (the elastic force against the
     /// inertial load), and the two orders agree on them to ~1e-10 of their
     /// peak only; they reach x and v through βΔt² and γΔt.
     #[test]
     fn products_equal_the_residual_and_core_solve() {
-        for alpha in [0.0, 20.0] {
+        for (alpha, n_rod) in [(0.0, 8), (20.0, 8), (0.0, 16)] {
             let cfg = ModelConfig::paper_max_stiffness()
                 .edited(|r| {
                     r.mesh.n_crank = 2;
-                    r.mesh.n_rod = 8;
+                    r.mesh.n_rod = n_rod;
                     r.slider.offset = 0.03;
                     r.damping.alpha = alpha;
                 })
@@ -763,10 +779,10 @@ mod tests {
                     .iter()
                     .zip(b)
                     .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
-                assert!(peak > 0.0, "alpha {alpha}: {name} moved");
+                assert!(peak > 0.0, "alpha {alpha}, n_rod {n_rod}: {name} moved");
                 assert!(
-                    diff <= 1e-12 * peak,
-                    "alpha {alpha}: {name} differs by {:.2e} of its peak",
+                    diff <= 1e-11 * peak,
+                    "alpha {alpha}, n_rod {n_rod}: {name} differs by {:.2e} of its peak",
                     diff / peak
                 );
             }
