@@ -16,13 +16,117 @@ pub use flexcrank::files::{partial_path, write_atomic};
 
 /// Writes `v` as the shortest text that parses back to the same bits:
 /// plain decimals for moderate magnitudes, exponent form for small or
-/// large ones (elastic DOFs are ~1e-6 m).
+/// large ones (elastic DOFs are ~1e-6 m), laid out as std's `{}` and
+/// `{:e}` lay them out. The digits come from Ryū (the `ryu` crate), about
+/// twice as fast as std's; formatting was ~9 % of a `simulate` run. The
+/// text is std's but where two shortest digit strings are equally near
+/// (an exact tie, possible only for numbers with short binary fractions):
+/// Ryū then takes the even one, std the one rounded up. Both parse back to
+/// the same bits.
 pub fn write_number(w: &mut impl Write, v: f64) -> std::io::Result<()> {
-    let a = v.abs();
-    if v == 0.0 || (1e-3..1e7).contains(&a) {
-        write!(w, "{v}")
+    if v == 0.0 || !v.is_finite() {
+        return write!(w, "{v}");
+    }
+    let mut ryu = ryu::Buffer::new();
+    let (digits, point) = shortest_digits(ryu.format_finite(v));
+    // At most 17 digits, a sign, a point and "e-324", or 17 digits, a
+    // sign, "0." and 2 zeros (plain below 1 only down to 1e-3), or 7 digits
+    // and 10 zeros.
+    let mut out = [0u8; 32];
+    let mut n = 0;
+    let mut put = |b: u8| {
+        out[n] = b;
+        n += 1;
+    };
+    if v < 0.0 {
+        put(b'-');
+    }
+    if (1e-3..1e7).contains(&v.abs()) {
+        // `{}`: 0.00ddd, dd.ddd or ddd00.
+        if point <= 0 {
+            put(b'0');
+            put(b'.');
+            (0..-point).for_each(|_| put(b'0'));
+            digits.iter().for_each(|&d| put(d));
+        } else {
+            let p = point as usize;
+            for (i, &d) in digits.iter().enumerate() {
+                if i == p {
+                    put(b'.');
+                }
+                put(d);
+            }
+            (digits.len()..p).for_each(|_| put(b'0'));
+        }
     } else {
-        write!(w, "{v:e}")
+        // `{:e}`: d.ddde-7, de-7, d.ddde7.
+        put(digits[0]);
+        if digits.len() > 1 {
+            put(b'.');
+            digits[1..].iter().for_each(|&d| put(d));
+        }
+        put(b'e');
+        let e = point - 1;
+        if e < 0 {
+            put(b'-');
+        }
+        let e = e.unsigned_abs();
+        let mut started = false;
+        for div in [100, 10, 1] {
+            let d = (e / div % 10) as u8;
+            if started || d != 0 || div == 1 {
+                put(b'0' + d);
+                started = true;
+            }
+        }
+    }
+    w.write_all(&out[..n])
+}
+
+/// The significant digits of Ryū's text of a finite nonzero number (no
+/// leading or trailing zeros; at most 17) and the position of the decimal
+/// point: the number is ±0.d₁d₂… × 10^point.
+fn shortest_digits(text: &str) -> (Digits, i32) {
+    let text = text.trim_start_matches('-');
+    let (mantissa, exp) = match text.split_once('e') {
+        Some((m, e)) => (m, e.parse::<i32>().unwrap_or(0)),
+        None => (text, 0),
+    };
+    let (int, frac) = mantissa.split_once('.').unwrap_or((mantissa, ""));
+    let mut digits = Digits::default();
+    let mut point = int.len() as i32 + exp;
+    for b in int.bytes().chain(frac.bytes()) {
+        if b == b'0' && digits.len == 0 {
+            point -= 1;
+        } else {
+            digits.push(b);
+        }
+    }
+    while digits.len > 0 && digits.buf[digits.len - 1] == b'0' {
+        digits.len -= 1;
+    }
+    (digits, point)
+}
+
+/// Up to 24 ASCII digits (Ryū's text of a double holds at most 17
+/// significant ones).
+#[derive(Default)]
+struct Digits {
+    buf: [u8; 24],
+    len: usize,
+}
+
+impl Digits {
+    fn push(&mut self, b: u8) {
+        self.buf[self.len] = b;
+        self.len += 1;
+    }
+}
+
+impl std::ops::Deref for Digits {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        &self.buf[..self.len]
     }
 }
 
@@ -172,6 +276,79 @@ impl Progress {
     pub fn finish(&self) {
         if self.shown.load(Ordering::SeqCst) {
             self.bar.finish_and_clear();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Every number reads back as the same bits, with as few significant
+    /// digits as std's text and in the same form; the text is std's but
+    /// for exact ties between two shortest digit strings. Over 10⁶ random
+    /// bit patterns (every magnitude), 2·10⁵ numbers in the plain range,
+    /// numbers with short binary fractions (the ties' home), powers of ten
+    /// and the forms' boundaries.
+    #[test]
+    fn numbers_read_back_and_are_written_as_std_writes_them() {
+        let std_text = |v: f64| {
+            if v == 0.0 || (1e-3..1e7).contains(&v.abs()) {
+                format!("{v}")
+            } else {
+                format!("{v:e}")
+            }
+        };
+        let significant = |t: &str| {
+            let m = t.split('e').next().unwrap_or(t);
+            let d: String = m.chars().filter(char::is_ascii_digit).collect();
+            d.trim_start_matches('0').trim_end_matches('0').len()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut values: Vec<f64> = (0..1_000_000)
+            .map(|_| f64::from_bits(rng.random::<u64>()))
+            .collect();
+        values.extend((0..200_000).map(|_| rng.random_range(-10.0..23.3f64).exp2() * 1e-3));
+        values.extend((0..200_000).map(|_| {
+            let bits = rng.random_range(1..40);
+            rng.random_range(1..1u64 << 40) as f64 / (1u64 << bits) as f64
+        }));
+        for e in -320..309 {
+            let p = format!("1e{e}").parse::<f64>().unwrap();
+            values.extend([p, -p, 1.5 * p, 0.999_999_999_999_999_9 * p]);
+        }
+        values.extend([
+            1e-3,
+            1e7,
+            9_999_999.999_999_998,
+            0.000_999_999_999_999_999_9,
+            1234567.0,
+            100.0,
+            0.5,
+            -0.0,
+            0.0,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -f64::MAX,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ]);
+        let mut buf = Vec::new();
+        for v in values {
+            buf.clear();
+            write_number(&mut buf, v).unwrap();
+            let got = std::str::from_utf8(&buf).unwrap();
+            let want = std_text(v);
+            if got == want {
+                continue;
+            }
+            let back: f64 = got.parse().unwrap();
+            assert_eq!(back.to_bits(), v.to_bits(), "{got} for {want}");
+            assert_eq!(significant(got), significant(&want), "{got} for {want}");
+            assert_eq!(got.contains('e'), want.contains('e'), "{got} for {want}");
+            assert_eq!(got.len(), want.len(), "{got} for {want}");
         }
     }
 }
