@@ -29,9 +29,9 @@ pub fn write_number(w: &mut impl Write, v: f64) -> std::io::Result<()> {
     }
     let mut ryu = ryu::Buffer::new();
     let (digits, point) = shortest_digits(ryu.format_finite(v));
-    // At most 17 digits, a sign, a point and "e-324", or 17 digits, a
-    // sign, "0." and 2 zeros (plain below 1 only down to 1e-3), or 7 digits
-    // and 10 zeros.
+    // The longest texts: exponent form, a sign, 17 digits, a point and
+    // "e-324" (24 bytes); plain form below 1, a sign, "0.", 2 zeros (down
+    // to 1e-3 only) and 17 digits (22).
     let mut out = [0u8; 32];
     let mut n = 0;
     let mut put = |b: u8| {

@@ -234,7 +234,7 @@ impl LinkPart {
         });
         let (ni, nb) = (layout.interior().len(), layout.boundary().len());
         let part = layout.assemble(&effective(&m_e, &k_e, cm, ck));
-        let cond = Condensed::new(part.ii, &part.ib, nb)?;
+        let mut cond = Condensed::new(part.ii, &part.ib, nb)?;
         let mut s_hat = part.bb;
         for i in 0..nb {
             for j in 0..nb {
@@ -256,7 +256,6 @@ impl LinkPart {
             })
             .collect();
         let n_local = 3 * (last + 1);
-        let mut cond = cond;
         let products =
             (ni <= PRODUCTS_MAX).then(|| Products::new(&layout, &m_e, &k_e, h, &mut cond, alpha));
         Ok(LinkPart {
