@@ -372,7 +372,7 @@ async fn command_flood_neither_slows_ticks_nor_grows_memory() {
             // Paced to 100 kHz: batches of 100 every millisecond.
             let due = Duration::from_micros(10 * n);
             if t0.elapsed() < due {
-                std::thread::sleep(due - t0.elapsed());
+                std::thread::sleep(due.saturating_sub(t0.elapsed()));
             }
             for _ in 0..100 {
                 let _ = cmd.publish(Float64 { data: 0.01 });
