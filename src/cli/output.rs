@@ -28,7 +28,14 @@ pub fn write_number(w: &mut impl Write, v: f64) -> std::io::Result<()> {
         return write!(w, "{v}");
     }
     let mut ryu = ryu::Buffer::new();
-    let (digits, point) = shortest_digits(ryu.format_finite(v));
+    let text = ryu.format_finite(v);
+    // Ryū takes the exponent form ("d.ddde-7", "de-7", "d.ddde16") below
+    // 1e-5 and from 1e16 only, where `{:e}` is wanted too, and lays it out
+    // as `{:e}` does: as it is. Most of a row (the elastic DOFs) is this.
+    if text.as_bytes().contains(&b'e') {
+        return w.write_all(text.as_bytes());
+    }
+    let (digits, point) = shortest_digits(text);
     // The longest texts: exponent form, a sign, 17 digits, a point and
     // "e-324" (24 bytes); plain form below 1, a sign, "0.", 2 zeros (down
     // to 1e-3 only) and 17 digits (22).
@@ -145,7 +152,7 @@ impl CsvOut {
         let tmp = partial_path(dest);
         let f = File::create(&tmp)
             .with_context(|| format!("cannot create output {}", tmp.display()))?;
-        let mut w = BufWriter::with_capacity(1 << 20, f);
+        let mut w = BufWriter::with_capacity(1 << 16, f);
         write!(w, "t,phi,omega,alpha,psi,slider_x,slider_v,torque,mid_defl")?;
         for n in dof_names {
             write!(w, ",{n}")?;

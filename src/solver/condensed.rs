@@ -34,7 +34,10 @@
 //! entries only; the entries left out are exact zeros, so the results
 //! are the same numbers.
 
+use std::ops::Range;
+
 use crate::fem::band::{NotPositiveDefinite, SymBand};
+use crate::solver::panel::Panel;
 
 /// The largest core solved by its dense inverse (see the module
 /// documentation). Measured on KED steps (2026-12-15): the inverse is
@@ -54,7 +57,50 @@ enum Core {
         inv: Vec<f64>,
         work: Vec<f64>,
         spans: Vec<std::ops::Range<usize>>,
+        /// The inverse as dense blocks, where its columns fall into runs
+        /// with the same span and the runs' spans do not overlap (a link's
+        /// axial and bending blocks): each a [`Panel`] from its columns'
+        /// entries of r to its rows. `None` otherwise (column by column).
+        panels: Option<Vec<CorePanel>>,
     },
+}
+
+/// A dense block of the core's inverse: its columns, rows and entries.
+#[derive(Debug, Clone)]
+struct CorePanel {
+    cols: Range<usize>,
+    rows: Range<usize>,
+    panel: Panel,
+}
+
+/// The runs of consecutive columns with the same span, as (columns, rows,
+/// their panel) in the order of their rows, if the runs' spans do not
+/// overlap; `None` if they do. (A panel writes zeros past its rows, up to
+/// 3: taken in this order, the next panel writes its own rows over them,
+/// and the work vector has room for the last one's.)
+fn panels(inv: &[f64], n: usize, spans: &[Range<usize>]) -> Option<Vec<CorePanel>> {
+    let mut runs: Vec<(Range<usize>, Range<usize>)> = Vec::new();
+    for (j, span) in spans.iter().enumerate() {
+        match runs.last_mut() {
+            Some((cols, rows)) if rows == span => cols.end = j + 1,
+            _ => runs.push((j..j + 1, span.clone())),
+        }
+    }
+    runs.retain(|(_, r)| !r.is_empty());
+    runs.sort_by_key(|(_, r)| r.start);
+    if runs.windows(2).any(|w| w[0].1.end > w[1].1.start) {
+        return None;
+    }
+    Some(
+        runs.into_iter()
+            .map(|(cols, rows)| {
+                let panel = Panel::new(rows.len(), cols.len(), |i, j| {
+                    inv[(cols.start + j) * n + rows.start + i]
+                });
+                CorePanel { cols, rows, panel }
+            })
+            .collect(),
+    )
 }
 
 /// A factorised constant core E with its coupling columns U.
@@ -103,10 +149,14 @@ impl Condensed {
                 e.solve_in_place(col);
             }
             symmetrize(&mut inv, n);
+            let spans: Vec<Range<usize>> =
+                inv.chunks_exact(n.max(1)).take(n).map(nonzero).collect();
             Core::Dense {
-                spans: inv.chunks_exact(n.max(1)).take(n).map(nonzero).collect(),
+                panels: panels(&inv, n, &spans),
+                spans,
                 inv,
-                work: vec![0.0; n],
+                // Room for the last panel's padding.
+                work: vec![0.0; n + 3],
             }
         } else {
             Core::Band(e)
@@ -153,20 +203,37 @@ impl Condensed {
         }
         match &mut self.core {
             Core::Band(e) => e.solve_in_place(r),
-            Core::Dense { inv, work, spans } => {
+            Core::Dense {
+                inv,
+                work,
+                spans,
+                panels,
+            } => {
                 // Column by column: each entry's sum in a fixed order, and
                 // the n entries independent of each other. A column is used
                 // over its nonzero stretch only (a block-diagonal core has a
                 // block-diagonal inverse): the terms left out are exact
-                // zeros, so each sum is the same number.
+                // zeros, so each sum is the same number. By panels where
+                // the stretches make blocks: the same sums, in the same
+                // order.
                 let r = &mut r[..self.n];
                 work.fill(0.0);
-                for ((col, &rj), span) in inv.chunks_exact(self.n.max(1)).zip(r.iter()).zip(spans) {
-                    for (w, &a) in work[span.clone()].iter_mut().zip(&col[span.clone()]) {
-                        *w += a * rj;
+                if let Some(panels) = panels {
+                    for p in panels.iter() {
+                        p.panel.apply(&r[p.cols.clone()], &mut work[p.rows.start..]);
+                    }
+                } else {
+                    for ((col, &rj), span) in inv
+                        .chunks_exact(self.n.max(1))
+                        .zip(r.iter())
+                        .zip(spans.iter())
+                    {
+                        for (w, &a) in work[span.clone()].iter_mut().zip(&col[span.clone()]) {
+                            *w += a * rj;
+                        }
                     }
                 }
-                r.copy_from_slice(work);
+                r.copy_from_slice(&work[..self.n]);
             }
         }
     }

@@ -4,4 +4,5 @@ pub mod condensed;
 pub mod dense;
 pub mod modes;
 pub mod newmark;
+pub mod panel;
 pub mod rigid;

@@ -37,6 +37,7 @@ use crate::fem::system::{LinearSystem, Rayleigh};
 use crate::solver::condensed::{Condensed, DENSE_MAX};
 use crate::solver::dense::ldlt_solve;
 use crate::solver::newmark::{Newmark, StepFailure};
+use crate::solver::panel::Panel;
 
 /// The largest interior (in DOFs) whose link steps by [`Products`]; a
 /// larger one steps by its element loop and core solve. Set by accuracy,
@@ -64,8 +65,9 @@ struct LinkPart {
     node_dofs: Vec<[usize; 3]>,
     /// The condensed interior; U = S_Ib.
     cond: Condensed,
-    /// Ŝ = S_bb − Γ, row-major n_b × n_b.
-    s_hat: Vec<f64>,
+    /// Ŝ = S_bb − Γ in 2 × 2 blocks of boundary nodes (i, j), at i·n + j
+    /// for n boundary nodes.
+    s_hat: Vec<[[f64; 2]; 2]>,
     /// For each boundary node (2 boundary DOFs p, v in order), the
     /// border indices of its global (u, w) (`NONE` where held).
     bnodes: Vec<[usize; 2]>,
@@ -83,6 +85,11 @@ struct LinkPart {
     /// A small link's step as products with constant columns, in place of
     /// the residual and the core solve (see [`Products`]).
     products: Option<Products>,
+    /// Where the interior's accelerations go: each node's interior
+    /// translations (p, v) with its global (u, w), and each interior
+    /// rotation with its global θ.
+    trans: Vec<[usize; 4]>,
+    rots: Vec<[usize; 2]>,
 }
 
 /// A small link's residual and core solve as products with constant
@@ -102,46 +109,42 @@ struct Products {
     blocks: [Block; 2],
     /// Whether ṽ is an input (α ≠ 0).
     damped: bool,
+    /// The link's nodes.
+    nodes: usize,
+    /// The nodes whose global DOFs are all free, with them; and those
+    /// with some held, with their DOFs ([`FIXED`] where held). A node
+    /// held entirely has inputs that stay zero: it is in neither.
+    free: Vec<(usize, [usize; 3])>,
+    partial: Vec<(usize, [usize; 3])>,
 }
 
-/// One dense block of [`Products`].
+/// One dense block of [`Products`]: its rows are a run of consecutive
+/// interior DOFs (the layout numbers a link's axial interior DOFs, then
+/// its bending ones) followed by boundary DOFs. The panel writes them
+/// into `ri` from the run's start, the boundary rows and the padding
+/// past the run (`ri` has room): the axial block first, whose rows past
+/// its run the bending block's run then overwrites.
 #[derive(Debug, Clone)]
 struct Block {
-    /// The rows in groups of 4: for each group, for each input, the 4
-    /// rows' entries (the last group padded with zero rows).
-    a: Vec<[f64; 4]>,
-    /// The interior index of each row (the boundary's offset by n_I;
-    /// `NONE` for a padding row).
-    place: Vec<usize>,
+    panel: Panel,
+    /// The interior rows: `ri[start..start + run]`.
+    start: usize,
+    run: usize,
+    /// The boundary index (into `sb`) of each row after the run.
+    tail: Vec<usize>,
     /// Scratch: the inputs.
     inp: Vec<f64>,
 }
 
 impl Block {
-    /// Each row's sum over the inputs in their order (four rows at a
-    /// time), placed into `ri` and `sb`.
+    /// Each row's sum over the inputs in their order, placed into `ri`
+    /// and `sb`.
     #[inline]
     fn apply(&self, ri: &mut [f64], sb: &mut [f64]) {
-        let ni = ri.len();
-        let w = self.inp.len();
-        for (group, places) in self
-            .a
-            .chunks_exact(w.max(1))
-            .zip(self.place.chunks_exact(4))
-        {
-            let mut acc = [0.0; 4];
-            for (a, &x) in group.iter().zip(&self.inp) {
-                for l in 0..4 {
-                    acc[l] += a[l] * x;
-                }
-            }
-            for (&v, &p) in acc.iter().zip(places) {
-                if p < ni {
-                    ri[p] = v;
-                } else if p != NONE {
-                    sb[p - ni] = v;
-                }
-            }
+        self.panel.apply(&self.inp, &mut ri[self.start..]);
+        let rest = &ri[self.start + self.run..];
+        for (&q, &v) in self.tail.iter().zip(rest) {
+            sb[q] = v;
         }
     }
 }
@@ -152,8 +155,8 @@ const NONE: usize = usize::MAX;
 /// Qᵀ B Q for a 2 × 2 node block B of link-frame translations (p, v),
 /// with Q = [c s; −s c] taking global (u, w) to them.
 #[inline]
-fn rotate_block(b: &[f64], nb: usize, c: f64, s: f64) -> [[f64; 2]; 2] {
-    let (b00, b01, b10, b11) = (b[0], b[1], b[nb], b[nb + 1]);
+fn rotate_block(b: &[[f64; 2]; 2], c: f64, s: f64) -> [[f64; 2]; 2] {
+    let [[b00, b01], [b10, b11]] = *b;
     // T = B Q (columns), then Qᵀ T (rows).
     let t = [
         [c * b00 - s * b01, s * b00 + c * b01],
@@ -235,12 +238,19 @@ impl LinkPart {
         let (ni, nb) = (layout.interior().len(), layout.boundary().len());
         let part = layout.assemble(&effective(&m_e, &k_e, cm, ck));
         let mut cond = Condensed::new(part.ii, &part.ib, nb)?;
-        let mut s_hat = part.bb;
+        let mut s_full = part.bb;
         for i in 0..nb {
             for j in 0..nb {
-                s_hat[i * nb + j] -= cond.gram(i, j);
+                s_full[i * nb + j] -= cond.gram(i, j);
             }
         }
+        let s_hat = (0..nb / 2)
+            .flat_map(|i| (0..nb / 2).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                let at = |a: usize, b: usize| s_full[(2 * i + a) * nb + 2 * j + b];
+                [[at(0, 0), at(0, 1)], [at(1, 0), at(1, 1)]]
+            })
+            .collect();
         // Boundary DOFs come in pairs (p, v) of a node, in node order.
         let bnodes = layout
             .boundary()
@@ -256,9 +266,25 @@ impl LinkPart {
             })
             .collect();
         let n_local = 3 * (last + 1);
-        let products =
-            (ni <= PRODUCTS_MAX).then(|| Products::new(&layout, &m_e, &k_e, h, &mut cond, alpha));
+        let products = if ni <= PRODUCTS_MAX {
+            Products::new(&layout, &node_dofs, &m_e, &k_e, h, &mut cond, alpha)
+        } else {
+            None
+        };
+        let mut trans = Vec::new();
+        let mut rots = Vec::new();
+        for (node, dofs) in node_dofs.iter().enumerate() {
+            let role = |k: usize| layout.role(3 * node + k);
+            if let (Role::Interior(p), Role::Interior(v)) = (role(0), role(1)) {
+                trans.push([p, v, dofs[0], dofs[1]]);
+            }
+            if let Role::Interior(t) = role(2) {
+                rots.push([t, dofs[2]]);
+            }
+        }
         Ok(LinkPart {
+            trans,
+            rots,
             h,
             m_e,
             k_e,
@@ -269,7 +295,8 @@ impl LinkPart {
             y: vec![0.0; n_local],
             z: vec![0.0; n_local],
             r: vec![0.0; n_local],
-            ri: vec![0.0; ni],
+            // Room for the products' padding (see [`Block`]).
+            ri: vec![0.0; ni + products.as_ref().map_or(0, |p| p.spill(ni))],
             t: vec![0.0; nb],
             ab: vec![0.0; nb],
             sb: vec![0.0; nb],
@@ -320,22 +347,15 @@ impl LinkPart {
     /// the core solve.
     fn condense(&mut self, xt: &[f64], vt: &[f64], damping: Rayleigh, f: &LinkField) {
         if let Some(pr) = self.products.as_mut() {
-            pr.apply(
-                &self.node_dofs,
-                xt,
-                vt,
-                damping.beta,
-                f,
-                &mut self.ri,
-                &mut self.sb,
-            );
+            pr.apply(xt, vt, damping.beta, f, &mut self.ri, &mut self.sb);
             return;
         }
         self.residual(xt, vt, damping, f);
         for (p, &d) in self.layout.interior().iter().enumerate() {
             self.ri[p] = self.r[d];
         }
-        self.cond.solve_core(&mut self.ri, &mut self.t);
+        let ni = self.layout.interior().len();
+        self.cond.solve_core(&mut self.ri[..ni], &mut self.t);
         for ((sb, &d), t) in self.sb.iter_mut().zip(self.layout.boundary()).zip(&self.t) {
             *sb = self.r[d] - t;
         }
@@ -350,7 +370,7 @@ impl LinkPart {
         dense: &mut [[f64; BORDER]; BORDER],
         rhs: &mut [f64; BORDER],
     ) {
-        let nb = self.t.len();
+        let nn = self.bnodes.len();
         for (i, gi) in self.bnodes.iter().enumerate() {
             // The condensed boundary residual r_b − S_bI S_II⁻¹ r_I, to global.
             let o = 2 * i;
@@ -362,7 +382,7 @@ impl LinkPart {
                 }
             }
             for (j, gj) in self.bnodes.iter().enumerate() {
-                let blk = rotate_block(&self.s_hat[o * nb + 2 * j..], nb, c, sn);
+                let blk = rotate_block(&self.s_hat[i * nn + j], c, sn);
                 for (a, &ga) in gi.iter().enumerate() {
                     if ga == NONE {
                         continue;
@@ -389,17 +409,27 @@ impl LinkPart {
 }
 
 impl Products {
+    /// How far past the interior (`ni` DOFs) the blocks write (their
+    /// padding).
+    fn spill(&self, ni: usize) -> usize {
+        let end = self.blocks.iter().map(|b| b.start + b.panel.padded()).max();
+        end.unwrap_or(0).saturating_sub(ni)
+    }
+
     /// The matrices of a link of layout `layout`, element matrices `m_e`,
     /// `k_e` and element length `h`, by its condensed core `cond` (whose
-    /// scratch this uses), for mass damping `alpha`.
+    /// scratch this uses), for mass damping `alpha`; `None` if a part's
+    /// interior DOFs are not a run (the link then steps by its element
+    /// loop).
     fn new(
         layout: &LinkLayout,
+        node_dofs: &[[usize; 3]],
         m_e: &Mat6,
         k_e: &Mat6,
         h: f64,
         cond: &mut Condensed,
         alpha: f64,
-    ) -> Self {
+    ) -> Option<Self> {
         let n = 3 * (layout.elements() + 1);
         // The link's M and K over all its local DOFs, dense.
         let (mut m, mut k) = (vec![0.0; n * n], vec![0.0; n * n]);
@@ -458,39 +488,53 @@ impl Products {
             x.extend(boundary.iter().zip(&t).map(|(&d, t)| r[d] - t));
             x
         };
-        let blocks = [true, false].map(|axial| {
+        let is_axial = |d: usize| d.is_multiple_of(3);
+        let mut blocks = Vec::with_capacity(2);
+        for axial in [true, false] {
             let cols: Vec<Vec<f64>> = inputs(axial).iter().map(|r| column(r)).collect();
-            // Rows: the interior's of this part, then the boundary's.
-            let is_axial = |d: usize| d.is_multiple_of(3);
-            let mut place: Vec<usize> = (0..ni)
+            // Rows: the interior's of this part (a run, as the layout
+            // numbers them), then the boundary's.
+            let mine: Vec<usize> = (0..ni)
                 .filter(|&p| is_axial(interior[p]) == axial)
                 .collect();
-            place.extend(
-                (0..nb)
-                    .filter(|&q| is_axial(boundary[q]) == axial)
-                    .map(|q| ni + q),
-            );
-            let rows = place.len();
-            place.resize(rows.next_multiple_of(4), NONE);
-            let a = place
-                .chunks_exact(4)
-                .flat_map(|g| {
-                    cols.iter().map(move |c| {
-                        std::array::from_fn(|l| if g[l] == NONE { 0.0 } else { c[g[l]] })
-                    })
-                })
-                .collect();
-            // The other part's rows take nothing from these inputs.
-            debug_assert!((0..ni + nb)
-                .filter(|p| !place.contains(p))
-                .all(|p| cols.iter().all(|c| c[p] == 0.0)));
-            Block {
-                a,
-                place,
-                inp: vec![0.0; cols.len()],
+            let start = mine.first().copied().unwrap_or(0);
+            if mine.iter().enumerate().any(|(k, &p)| p != start + k) {
+                return None;
             }
-        });
-        Products { blocks, damped }
+            let tail: Vec<usize> = (0..nb)
+                .filter(|&q| is_axial(boundary[q]) == axial)
+                .collect();
+            let outputs = mine.iter().copied().chain(tail.iter().map(|q| ni + q));
+            let outputs: Vec<usize> = outputs.collect();
+            // The other part's rows take nothing from these inputs.
+            debug_assert!((0..ni)
+                .filter(|p| !mine.contains(p))
+                .chain((0..nb).filter(|q| !tail.contains(q)).map(|q| ni + q))
+                .all(|o| cols.iter().all(|c| c[o] == 0.0)));
+            let panel = Panel::new(outputs.len(), cols.len(), |i, j| cols[j][outputs[i]]);
+            blocks.push(Block {
+                inp: vec![0.0; panel.cols()],
+                panel,
+                start,
+                run: mine.len(),
+                tail,
+            });
+        }
+        let blocks: [Block; 2] = blocks.try_into().ok()?;
+        // The runs tile the interior, axial first (see [`Block`]).
+        let [a, b] = &blocks;
+        if !(a.start == 0 && b.start == a.run && b.start + b.run == ni) {
+            return None;
+        }
+        let held = |dofs: &[usize; 3]| dofs.iter().filter(|&&d| d == FIXED).count();
+        let nodes = node_dofs.iter().copied().enumerate();
+        Some(Products {
+            blocks,
+            damped,
+            nodes: node_dofs.len(),
+            free: nodes.clone().filter(|(_, d)| held(d) == 0).collect(),
+            partial: nodes.filter(|(_, d)| (1..3).contains(&held(d))).collect(),
+        })
     }
 
     /// E⁻¹ r_I into `ri` and r_b − Uᵀ E⁻¹ r_I into `sb`, for the predicted
@@ -499,7 +543,6 @@ impl Products {
     #[allow(clippy::too_many_arguments)]
     fn apply(
         &mut self,
-        node_dofs: &[[usize; 3]],
         xt: &[f64],
         vt: &[f64],
         beta: f64,
@@ -509,22 +552,29 @@ impl Products {
     ) {
         let get = |a: &[f64], d: usize| if d == FIXED { 0.0 } else { a[d] };
         let (c, sn) = (f.cos, f.sin);
-        let nn = node_dofs.len();
+        let nn = self.nodes;
         let [ax, bend] = &mut self.blocks;
         let (ya, yb) = (&mut ax.inp, &mut bend.inp);
-        for (k, dofs) in node_dofs.iter().enumerate() {
-            let g = dofs.map(|d| beta * get(vt, d) + get(xt, d));
-            ya[k] = c * g[0] + sn * g[1];
-            yb[2 * k] = -sn * g[0] + c * g[1];
-            yb[2 * k + 1] = g[2];
+        // The node vectors in the link frame: for a free node without the
+        // checks for held DOFs (the same numbers).
+        let mut put = |o: (usize, usize), k: usize, g: [f64; 3]| {
+            ya[o.0 + k] = c * g[0] + sn * g[1];
+            yb[o.1 + 2 * k] = -sn * g[0] + c * g[1];
+            yb[o.1 + 2 * k + 1] = g[2];
+        };
+        for &(k, dofs) in &self.free {
+            put((0, 0), k, dofs.map(|d| beta * vt[d] + xt[d]));
+        }
+        for &(k, dofs) in &self.partial {
+            put((0, 0), k, dofs.map(|d| beta * get(vt, d) + get(xt, d)));
         }
         let (mut oa, mut ob) = (nn, 2 * nn);
         if self.damped {
-            for (k, dofs) in node_dofs.iter().enumerate() {
-                let g = dofs.map(|d| get(vt, d));
-                ya[nn + k] = c * g[0] + sn * g[1];
-                yb[2 * nn + 2 * k] = -sn * g[0] + c * g[1];
-                yb[2 * nn + 2 * k + 1] = g[2];
+            for &(k, dofs) in &self.free {
+                put((nn, 2 * nn), k, dofs.map(|d| vt[d]));
+            }
+            for &(k, dofs) in &self.partial {
+                put((nn, 2 * nn), k, dofs.map(|d| get(vt, d)));
             }
             (oa, ob) = (2 * nn, 4 * nn);
         }
@@ -663,17 +713,13 @@ impl CondensedKed {
             part.boundary_from(f.cos, f.sin, &self.rhs);
             part.cond.back_substitute(&mut part.ri, &part.ab);
             let (c, sn) = (f.cos, f.sin);
-            for (node, dofs) in part.node_dofs.iter().enumerate() {
-                let o = 3 * node;
-                let role = |k: usize| part.layout.role(o + k);
-                if let (Role::Interior(p), Role::Interior(v)) = (role(0), role(1)) {
-                    let (ap, av) = (part.ri[p], part.ri[v]);
-                    self.an[dofs[0]] = c * ap - sn * av;
-                    self.an[dofs[1]] = sn * ap + c * av;
-                }
-                if let Role::Interior(t) = role(2) {
-                    self.an[dofs[2]] = part.ri[t];
-                }
+            for &[p, v, gu, gw] in &part.trans {
+                let (ap, av) = (part.ri[p], part.ri[v]);
+                self.an[gu] = c * ap - sn * av;
+                self.an[gw] = sn * ap + c * av;
+            }
+            for &[t, g] in &part.rots {
+                self.an[g] = part.ri[t];
             }
         }
         let (bx, gv) = (beta * dt * dt, gamma * dt);
