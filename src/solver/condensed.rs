@@ -75,9 +75,9 @@ struct CorePanel {
 
 /// The runs of consecutive columns with the same span, as (columns, rows,
 /// their panel) in the order of their rows, if the runs' spans do not
-/// overlap; `None` if they do. (A panel writes zeros past its rows, up to
-/// 3: taken in this order, the next panel writes its own rows over them,
-/// and the work vector has room for the last one's.)
+/// overlap; `None` if they do. (A panel writes zeros past its rows, its
+/// padding: taken in this order, the next panel writes its own rows over
+/// them, and the work vector has room for the last one's.)
 fn panels(inv: &[f64], n: usize, spans: &[Range<usize>]) -> Option<Vec<CorePanel>> {
     let mut runs: Vec<(Range<usize>, Range<usize>)> = Vec::new();
     for (j, span) in spans.iter().enumerate() {
@@ -151,12 +151,17 @@ impl Condensed {
             symmetrize(&mut inv, n);
             let spans: Vec<Range<usize>> =
                 inv.chunks_exact(n.max(1)).take(n).map(nonzero).collect();
+            let panels = panels(&inv, n, &spans);
+            // Room for the panels' padding past the core.
+            let end = panels
+                .iter()
+                .flatten()
+                .map(|p| p.rows.start + p.panel.padded());
             Core::Dense {
-                panels: panels(&inv, n, &spans),
+                work: vec![0.0; end.max().unwrap_or(0).max(n)],
+                panels,
                 spans,
                 inv,
-                // Room for the last panel's padding.
-                work: vec![0.0; n + 3],
             }
         } else {
             Core::Band(e)

@@ -56,11 +56,6 @@ impl Panel {
         }
     }
 
-    /// Rows.
-    pub fn rows(&self) -> usize {
-        self.rows
-    }
-
     /// Rows with the padding: what [`Self::apply`] writes.
     pub fn padded(&self) -> usize {
         self.rows.next_multiple_of(4)

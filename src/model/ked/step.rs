@@ -504,8 +504,11 @@ impl Products {
             let tail: Vec<usize> = (0..nb)
                 .filter(|&q| is_axial(boundary[q]) == axial)
                 .collect();
-            let outputs = mine.iter().copied().chain(tail.iter().map(|q| ni + q));
-            let outputs: Vec<usize> = outputs.collect();
+            let outputs: Vec<usize> = mine
+                .iter()
+                .copied()
+                .chain(tail.iter().map(|q| ni + q))
+                .collect();
             // The other part's rows take nothing from these inputs.
             debug_assert!((0..ni)
                 .filter(|p| !mine.contains(p))
