@@ -86,14 +86,38 @@ impl Pacer {
 /// this thread, as real-time control loops do; returns whether it was
 /// granted (or the error number).
 pub fn raise_priority() -> Result<(), i32> {
-    let param = libc::sched_param { sched_priority: 50 };
+    set_policy(libc::SCHED_FIFO, 50)
+}
+
+/// Sets this thread's scheduling policy and priority, or says the error.
+fn set_policy(policy: libc::c_int, priority: libc::c_int) -> Result<(), i32> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
     // SAFETY: pthread_self is this thread; param is a valid sched_param.
-    let r = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
-    if r == 0 {
-        Ok(())
-    } else {
-        Err(r)
+    match unsafe { libc::pthread_setschedparam(libc::pthread_self(), policy, &param) } {
+        0 => Ok(()),
+        r => Err(r),
     }
+}
+
+/// Returns this thread to the normal policy (SCHED_OTHER, nice 0), where
+/// [`raise_priority`] undoes it.
+///
+/// A SCHED_FIFO thread must not wait on a normal thread that shares its
+/// CPU: a normal thread it preempted cannot run while it waits, and
+/// `sched_yield` yields only to real-time threads. std's channels wait
+/// that way: a `try_recv` that meets a message whose sender is between
+/// claiming its slot and writing it spins, then yields, until the sender
+/// finishes. RustDDS's `take` drains such a channel, which its own event
+/// loop fills. With all the node's threads on one CPU
+/// (`node.cpu_affinity`), the tick timer preempting that loop there left
+/// the tick thread spinning until the kernel's real-time throttling gave
+/// normal threads their 50 ms of each second: a tick ~950 ms late.
+/// The tick thread is therefore at normal priority whenever it takes from
+/// channels that normal threads fill.
+pub fn lower_priority() -> Result<(), i32> {
+    set_policy(libc::SCHED_OTHER, 0)
 }
 
 /// Why the process cannot be pinned to a CPU list.

@@ -12,7 +12,7 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use super::pacer::{raise_priority, Pacer};
+use super::pacer::{lower_priority, raise_priority, Pacer};
 use super::params::NodeConfig;
 use crate::sim::{Simulator, State};
 use crate::stats::percentile;
@@ -133,6 +133,9 @@ pub enum Output {
     Diag(Box<Diag>),
 }
 
+/// What takes the commands that arrived into [`Commands`].
+pub type Poll = Box<dyn FnMut() + Send>;
+
 /// Everything the tick loop needs.
 pub struct TickerIo {
     /// Latest command (real-time modes).
@@ -141,7 +144,7 @@ pub struct TickerIo {
     /// tick into `commands`, called at each tick (the node's: its command
     /// subscriptions; `None` in lockstep, or where something else fills
     /// `commands`).
-    pub poll: Option<Box<dyn FnMut() + Send>>,
+    pub poll: Option<Poll>,
     /// Lockstep commands, one tick each.
     pub lockstep: Receiver<f64>,
     /// Control requests.
@@ -155,10 +158,7 @@ pub struct TickerIo {
 pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
     let period = 1.0 / nc.publish_rate;
     let uses_command = sim.config().torque.source.uses_command();
-    let mut status = Status::Running;
-    let mut message = String::new();
-    let mut command = 0.0;
-    let mut last_command_time: Option<f64> = None;
+    let mut drive = Drive::default();
     let mut watchdog = false;
     let limit = sim.config().deflection_limit();
     let mut warned_deflection = false;
@@ -169,14 +169,17 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
             Duration::from_secs_f64(nc.busy_wait_us * 1e-6),
         )
     });
-    if realtime {
-        match raise_priority() {
-            Ok(()) => log::info!("tick thread runs at SCHED_FIFO priority 50"),
-            Err(r) => {
-                log::info!("tick thread at normal priority (SCHED_FIFO not permitted: error {r})")
+    let mut fifo = realtime
+        && match raise_priority() {
+            Ok(()) => {
+                log::info!("tick thread runs at SCHED_FIFO priority 50");
+                true
             }
-        }
-    }
+            Err(r) => {
+                log::info!("tick thread at normal priority (SCHED_FIFO not permitted: error {r})");
+                false
+            }
+        };
     let mut k: u64 = 0;
     let capacity = (nc.publish_rate * nc.real_time_factor.max(1.0) * 2.0) as usize + 16;
     let mut period = Period::new(capacity);
@@ -200,45 +203,10 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
     };
 
     loop {
-        // Control requests first, at the tick boundary.
-        loop {
-            match io.control.try_recv() {
-                Ok(Control::Shutdown) => return,
-                Ok(Control::Reset(reply)) => {
-                    let r = sim.reset().map_err(|e| crate::error_chain(&e));
-                    if r.is_ok() {
-                        status = Status::Running;
-                        message.clear();
-                        last_command_time = None;
-                        command = 0.0;
-                        // Commands sent before the reset do not outlive it.
-                        if let Some(poll) = &mut io.poll {
-                            poll();
-                        }
-                        let _ = io.commands.take();
-                        log::info!("reset to the initial state");
-                    }
-                    let _ = reply.send(r);
-                }
-                Ok(Control::Pause(p, reply)) => {
-                    let r = match (p, status) {
-                        (_, Status::Tripped) => {
-                            Err("the simulation is tripped; call ~/reset".to_string())
-                        }
-                        (true, _) => {
-                            status = Status::Paused;
-                            Ok(())
-                        }
-                        (false, _) => {
-                            status = Status::Running;
-                            Ok(())
-                        }
-                    };
-                    let _ = reply.send(r);
-                }
-                Err(std::sync::mpsc::TryRecvError::Empty) => break,
-                Err(std::sync::mpsc::TryRecvError::Disconnected) => return,
-            }
+        // Control requests first, at the tick boundary (in real time after
+        // the wait, at normal priority, below).
+        if !realtime && !drive.serve(&io.control, &mut io.poll, &io.commands, &mut sim) {
+            return;
         }
 
         // Wait for the tick: a deadline, a lockstep command, or nothing.
@@ -248,8 +216,8 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
         if nc.lockstep {
             match io.lockstep.recv_timeout(Duration::from_millis(20)) {
                 Ok(c) => {
-                    command = c;
-                    last_command_time = Some(sim.state().time);
+                    drive.command = c;
+                    drive.last_command_time = Some(sim.state().time);
                 }
                 Err(RecvTimeoutError::Timeout) => tick_due = false,
                 Err(RecvTimeoutError::Disconnected) => return,
@@ -262,24 +230,43 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
                     overruns += 1;
                 }
             }
+            // Woken at SCHED_FIFO; what follows takes from channels that
+            // the node's normal threads fill, so at normal priority
+            // (pacer::lower_priority says why).
+            if fifo {
+                let _ = lower_priority();
+            }
+            if realtime && !drive.serve(&io.control, &mut io.poll, &io.commands, &mut sim) {
+                return;
+            }
             if let Some(poll) = &mut io.poll {
                 poll();
             }
             if let Some(c) = io.commands.take() {
-                command = c;
-                last_command_time = Some(sim.state().time);
+                drive.command = c;
+                drive.last_command_time = Some(sim.state().time);
+            }
+            if fifo {
+                if let Err(r) = raise_priority() {
+                    fifo = false;
+                    log::warn!(
+                        "tick thread left at normal priority (SCHED_FIFO refused again: error {r})"
+                    );
+                }
             }
         }
         if tick_due {
             period.lateness_us.push(late_ns as f64 * 1e-3);
         }
 
-        if tick_due && status == Status::Running {
+        if tick_due && drive.status == Status::Running {
             // Watchdog on simulated time.
             let now = sim.state().time;
-            watchdog =
-                uses_command && last_command_time.is_none_or(|t| now - t > nc.command_timeout);
-            let applied = if watchdog { 0.0 } else { command };
+            watchdog = uses_command
+                && drive
+                    .last_command_time
+                    .is_none_or(|t| now - t > nc.command_timeout);
+            let applied = if watchdog { 0.0 } else { drive.command };
             let t0 = Instant::now();
             let mut fault = None;
             if let Err(e) = sim.advance(nc.steps_per_tick(), applied) {
@@ -314,14 +301,14 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
                     "simulation tripped at t = {:.6} s: {f}; call ~/reset",
                     sim.state().time
                 );
-                status = Status::Tripped;
-                message = f;
+                drive.status = Status::Tripped;
+                drive.message = f;
             }
             period.ticks += 1;
             let snap = Snapshot {
                 state: sim.state().clone(),
-                status,
-                message: message.clone(),
+                status: drive.status,
+                message: drive.message.clone(),
                 produced: Instant::now(),
             };
             if !send(Output::Tick(Box::new(snap)), &mut dropped) {
@@ -331,9 +318,9 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
         let h = Health {
             overruns,
             watchdog,
-            commanded: last_command_time.is_some(),
-            status,
-            message: &message,
+            commanded: drive.last_command_time.is_some(),
+            status: drive.status,
+            message: &drive.message,
             dropped,
         };
         if let Some(d) = period.report(sim.state(), h) {
@@ -341,6 +328,73 @@ pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
                 return;
             }
         }
+    }
+}
+
+/// What the tick loop drives the simulation with.
+#[derive(Debug, Default)]
+struct Drive {
+    /// Whether the simulation advances.
+    status: Status,
+    /// Why, when tripped.
+    message: String,
+    /// The torque command held.
+    command: f64,
+    /// Simulation time of the last command since start or reset.
+    last_command_time: Option<f64>,
+}
+
+impl Drive {
+    /// Serves the control requests waiting in `rx`: false when the loop is
+    /// to stop (a shutdown, or no one left to ask). A reset also drops the
+    /// commands that came before it (`poll` takes them into `commands`).
+    fn serve(
+        &mut self,
+        rx: &Receiver<Control>,
+        poll: &mut Option<Poll>,
+        commands: &Commands,
+        sim: &mut Simulator,
+    ) -> bool {
+        loop {
+            match rx.try_recv() {
+                Ok(Control::Shutdown) => return false,
+                Ok(Control::Reset(reply)) => {
+                    let r = sim.reset().map_err(|e| crate::error_chain(&e));
+                    if r.is_ok() {
+                        self.status = Status::Running;
+                        self.message.clear();
+                        self.last_command_time = None;
+                        self.command = 0.0;
+                        // Commands sent before the reset do not outlive it.
+                        if let Some(poll) = poll {
+                            poll();
+                        }
+                        let _ = commands.take();
+                        log::info!("reset to the initial state");
+                    }
+                    let _ = reply.send(r);
+                }
+                Ok(Control::Pause(p, reply)) => {
+                    let r = match (p, self.status) {
+                        (_, Status::Tripped) => {
+                            Err("the simulation is tripped; call ~/reset".to_string())
+                        }
+                        (true, _) => {
+                            self.status = Status::Paused;
+                            Ok(())
+                        }
+                        (false, _) => {
+                            self.status = Status::Running;
+                            Ok(())
+                        }
+                    };
+                    let _ = reply.send(r);
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty) => break,
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => return false,
+            }
+        }
+        true
     }
 }
 
@@ -426,5 +480,105 @@ impl Period {
         self.sim_start = state.time;
         self.start = Instant::now();
         Some(d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::model::config::ModelConfig;
+    use crate::ros::pacer::{allowed_cpus, pin_to};
+    use crate::ros::params::RawNode;
+
+    /// Yields the poll below gives up after: far more than a normal thread
+    /// needs to finish, far fewer than the ~10⁶ a second a real-time
+    /// thread spins through while it starves one.
+    const YIELD_CAP: u64 = 20_000_000;
+
+    /// The tick thread at SCHED_FIFO, its poll waiting on a normal thread
+    /// that it preempted on its own CPU (as RustDDS's take waits on
+    /// RustDDS's event loop, pacer::lower_priority): the normal thread
+    /// runs at the poll's first yields. At real-time priority it could not
+    /// run until the kernel's real-time throttling let it, ~950 ms later,
+    /// a million yields or more.
+    #[test]
+    fn poll_does_not_starve_a_normal_thread_on_its_cpu() {
+        if !std::thread::spawn(|| raise_priority().is_ok())
+            .join()
+            .unwrap()
+        {
+            eprintln!(
+                "SCHED_FIFO is not permitted here, so no inversion can occur; nothing to check"
+            );
+            return;
+        }
+        let cpu = *allowed_cpus().last().unwrap();
+        let most = std::thread::spawn(move || {
+            // This thread and every thread it starts share one CPU.
+            pin_to(&[cpu]).unwrap();
+            let progress = Arc::new(AtomicU64::new(0));
+            let stop = Arc::new(AtomicBool::new(false));
+            // Always runnable, at normal priority: every tick preempts it.
+            let busy = {
+                let (progress, stop) = (progress.clone(), stop.clone());
+                std::thread::spawn(move || {
+                    while !stop.load(Ordering::Relaxed) {
+                        progress.fetch_add(1, Ordering::Relaxed);
+                    }
+                })
+            };
+            // Each poll waits until the busy thread has moved on, counting
+            // its yields; the most of any tick is kept.
+            let most = Arc::new(AtomicU64::new(0));
+            let polls = Arc::new(AtomicU64::new(0));
+            let poll: Poll = {
+                let (progress, most, polls) = (progress.clone(), most.clone(), polls.clone());
+                Box::new(move || {
+                    let p0 = progress.load(Ordering::Relaxed);
+                    let mut yields = 0;
+                    while progress.load(Ordering::Relaxed) == p0 && yields < YIELD_CAP {
+                        std::thread::yield_now();
+                        yields += 1;
+                    }
+                    most.fetch_max(yields, Ordering::Relaxed);
+                    polls.fetch_add(1, Ordering::Relaxed);
+                })
+            };
+            let (out_tx, mut out_rx) = tokio::sync::mpsc::channel(64);
+            let (control_tx, control_rx) = std::sync::mpsc::channel();
+            let (_lockstep_tx, lockstep_rx) = std::sync::mpsc::channel();
+            let io = TickerIo {
+                commands: Arc::new(Commands::default()),
+                poll: Some(poll),
+                lockstep: lockstep_rx,
+                control: control_rx,
+                output: out_tx,
+            };
+            let sim = Simulator::new(&ModelConfig::paper_max_stiffness()).unwrap();
+            let nc = NodeConfig::new(RawNode::default(), sim.config().dt).unwrap();
+            let ticker = std::thread::spawn(move || run(sim, nc, io));
+            // Twenty ticks, each one a preemption of the busy thread.
+            let mut ticks = 0;
+            while ticks < 20 {
+                if let Some(Output::Tick(_)) = out_rx.blocking_recv() {
+                    ticks += 1;
+                }
+            }
+            control_tx.send(Control::Shutdown).unwrap();
+            ticker.join().unwrap();
+            stop.store(true, Ordering::Relaxed);
+            busy.join().unwrap();
+            assert!(polls.load(Ordering::Relaxed) >= 20);
+            most.load(Ordering::Relaxed)
+        })
+        .join()
+        .unwrap();
+        assert!(
+            most < 1000,
+            "a poll yielded {most} times before the normal thread on its CPU ran"
+        );
     }
 }
