@@ -263,6 +263,7 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
                     value(&d, "real_time_factor"),
                     value(&d, "bag_dropped"),
                     d.status[0].level,
+                    value(&d, "solver_time_per_tick_mean_us"),
                 ));
             }
         })
@@ -339,6 +340,12 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
         "  tick lateness p99 per 1-s period: median {median_p99:.1} µs, worst {worst_p99:.1} µs; max {worst_max:.1} µs; overruns {overruns}"
     );
     println!("  real-time factor median {:.4}", pct(&mut rtf, 50.0));
+    let mut solve: Vec<f64> = rows.iter().map(|r| r.6).collect();
+    let solve = pct(&mut solve, 50.0);
+    println!(
+        "  solver time per tick: median of 1-s means {solve:.1} µs ({:.1} % of one core at 1 kHz)",
+        solve / 10.0
+    );
     if let Some(r) = rows.last().filter(|r| r.4.is_finite()) {
         println!("  bag samples dropped: {}", r.4);
     }

@@ -1,0 +1,79 @@
+//! The node's solver work without the node: 1-kHz ticks of
+//! `Simulator::advance` (one control period of steps each) on a parameter
+//! file, with a sleep between ticks, as the tick thread does. Prints the
+//! time per tick and, for the coupled model, the Newton iterations per
+//! step.
+//!
+//! `ticks TICKS SLEEP_US CONFIG [alternating|smooth]`: the command
+//! alternates in sign every tick and grows as node_bench's controller's
+//! does (default), or follows 0.05 sin(0.01 k) N·m, a smooth 1.6-Hz
+//! command. Run it on one CPU (`taskset -c 1`) to compare with
+//! node_bench's "solver time per tick".
+
+use std::time::{Duration, Instant};
+
+use flexcrank::model::Engine;
+use flexcrank::ros::params::Params;
+use flexcrank::stats::percentile;
+use flexcrank::Simulator;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let usage = "usage: ticks TICKS SLEEP_US CONFIG [alternating|smooth]";
+    let (Some(ticks), Some(sleep_us), Some(path)) = (
+        args.get(1).and_then(|a| a.parse::<u64>().ok()),
+        args.get(2).and_then(|a| a.parse::<u64>().ok()),
+        args.get(3),
+    ) else {
+        eprintln!("{usage}");
+        std::process::exit(2);
+    };
+    let smooth = match args.get(4).map(String::as_str) {
+        None | Some("alternating") => false,
+        Some("smooth") => true,
+        Some(other) => {
+            eprintln!("{usage} (not {other:?})");
+            std::process::exit(2);
+        }
+    };
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| {
+        eprintln!("ticks: cannot read {path}: {e}");
+        std::process::exit(2);
+    });
+    let params = Params::from_yaml(&text, "flexcrank").unwrap_or_else(|e| {
+        eprintln!("ticks: {path}: {e}");
+        std::process::exit(2);
+    });
+    let mut sim = Simulator::new(&params.model).unwrap_or_else(|e| {
+        eprintln!("ticks: {path}: {e}");
+        std::process::exit(2);
+    });
+    let steps = params.node.steps_per_tick();
+    let mut times = Vec::with_capacity(ticks as usize);
+    for k in 0..ticks {
+        let command = if smooth {
+            0.05 * (k as f64 * 0.01).sin()
+        } else {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            sign * 1e-6 * (k % 100_000) as f64
+        };
+        let t0 = Instant::now();
+        if let Err(e) = sim.advance(steps, command) {
+            eprintln!("ticks: tick {k}: {e}");
+            std::process::exit(1);
+        }
+        times.push(t0.elapsed().as_secs_f64() * 1e6);
+        std::thread::sleep(Duration::from_micros(sleep_us));
+    }
+    if let Engine::Coupled(c) = sim.engine() {
+        let per_step = c.iterations_taken() as f64 / (ticks * steps) as f64;
+        println!("Newton iterations per step: {per_step:.3}");
+    }
+    let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
+    times.sort_by(f64::total_cmp);
+    println!(
+        "{ticks} ticks of {steps} steps: per tick mean {mean:.1} µs, p50 {:.1} µs, p90 {:.1} µs",
+        percentile(&times, 50.0),
+        percentile(&times, 90.0)
+    );
+}
