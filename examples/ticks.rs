@@ -4,10 +4,10 @@
 //! time per tick and, for the coupled model, the Newton iterations per
 //! step.
 //!
-//! `ticks TICKS SLEEP_US CONFIG [alternating|smooth]`: the command
+//! `ticks TICKS SLEEP_US CONFIG [alternating|smooth|hold]`: the command
 //! alternates in sign every tick and grows as node_bench's controller's
-//! does (default), or follows 0.05 sin(0.01 k) N·m, a smooth 1.6-Hz
-//! command. Run it on one CPU (`taskset -c 1`) to compare with
+//! does (default), follows 0.05 sin(0.01 k) N·m at tick k (a 1.6-Hz
+//! sine, held over each tick), or holds 0.05 N·m. Run it on one CPU (`taskset -c 1`) to compare with
 //! node_bench's "solver time per tick".
 
 use std::time::{Duration, Instant};
@@ -17,9 +17,17 @@ use flexcrank::ros::params::Params;
 use flexcrank::stats::percentile;
 use flexcrank::Simulator;
 
+/// The command sent at each tick.
+#[derive(Clone, Copy)]
+enum Input {
+    Alternating,
+    Smooth,
+    Hold,
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: ticks TICKS SLEEP_US CONFIG [alternating|smooth]";
+    let usage = "usage: ticks TICKS SLEEP_US CONFIG [alternating|smooth|hold]";
     let (Some(ticks), Some(sleep_us), Some(path)) = (
         args.get(1).and_then(|a| a.parse::<u64>().ok()),
         args.get(2).and_then(|a| a.parse::<u64>().ok()),
@@ -28,9 +36,10 @@ fn main() {
         eprintln!("{usage}");
         std::process::exit(2);
     };
-    let smooth = match args.get(4).map(String::as_str) {
-        None | Some("alternating") => false,
-        Some("smooth") => true,
+    let input = match args.get(4).map(String::as_str) {
+        None | Some("alternating") => Input::Alternating,
+        Some("smooth") => Input::Smooth,
+        Some("hold") => Input::Hold,
         Some(other) => {
             eprintln!("{usage} (not {other:?})");
             std::process::exit(2);
@@ -51,11 +60,13 @@ fn main() {
     let steps = params.node.steps_per_tick();
     let mut times = Vec::with_capacity(ticks as usize);
     for k in 0..ticks {
-        let command = if smooth {
-            0.05 * (k as f64 * 0.01).sin()
-        } else {
-            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-            sign * 1e-6 * (k % 100_000) as f64
+        let command = match input {
+            Input::Alternating => {
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                sign * 1e-6 * (k % 100_000) as f64
+            }
+            Input::Smooth => 0.05 * (k as f64 * 0.01).sin(),
+            Input::Hold => 0.05,
         };
         let t0 = Instant::now();
         if let Err(e) = sim.advance(steps, command) {
