@@ -7,14 +7,14 @@
 //! `ticks TICKS SLEEP_US CONFIG [alternating|smooth|hold]`: the command
 //! alternates in sign every tick and grows as node_bench's controller's
 //! does (default), follows 0.05 sin(0.01 k) N·m at tick k (a 1.6-Hz
-//! sine, held over each tick), or holds 0.05 N·m. Run it on one CPU (`taskset -c 1`) to compare with
-//! node_bench's "solver time per tick".
+//! sine, held over each tick), or holds 0.05 N·m. Run it on one CPU
+//! (`taskset -c 1`) to compare with node_bench's "solver time per tick".
 
 use std::time::{Duration, Instant};
 
 use flexcrank::model::Engine;
 use flexcrank::ros::params::Params;
-use flexcrank::stats::percentile;
+use flexcrank::stats::summarize;
 use flexcrank::Simulator;
 
 /// The command sent at each tick.
@@ -27,9 +27,11 @@ enum Input {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: ticks TICKS SLEEP_US CONFIG [alternating|smooth|hold]";
+    let usage = "usage: ticks TICKS SLEEP_US CONFIG [alternating|smooth|hold] (TICKS ≥ 1)";
     let (Some(ticks), Some(sleep_us), Some(path)) = (
-        args.get(1).and_then(|a| a.parse::<u64>().ok()),
+        args.get(1)
+            .and_then(|a| a.parse::<u64>().ok())
+            .filter(|&n| n > 0),
         args.get(2).and_then(|a| a.parse::<u64>().ok()),
         args.get(3),
     ) else {
@@ -80,11 +82,9 @@ fn main() {
         let per_step = c.iterations_taken() as f64 / (ticks * steps) as f64;
         println!("Newton iterations per step: {per_step:.3}");
     }
-    let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
-    times.sort_by(f64::total_cmp);
+    let t = summarize(&times);
     println!(
-        "{ticks} ticks of {steps} steps: per tick mean {mean:.1} µs, p50 {:.1} µs, p90 {:.1} µs",
-        percentile(&times, 50.0),
-        percentile(&times, 90.0)
+        "{ticks} ticks of {steps} steps: per tick mean {:.1} µs, p50 {:.1} µs, p95 {:.1} µs",
+        t.mean, t.p50, t.p95
     );
 }

@@ -563,8 +563,10 @@ mod tests {
             // Twenty ticks, each one a preemption of the busy thread.
             let mut ticks = 0;
             while ticks < 20 {
-                if let Some(Output::Tick(_)) = out_rx.blocking_recv() {
-                    ticks += 1;
+                match out_rx.blocking_recv() {
+                    Some(Output::Tick(_)) => ticks += 1,
+                    Some(Output::Diag(_)) => {}
+                    None => panic!("the tick loop stopped after {ticks} ticks"),
                 }
             }
             control_tx.send(Control::Shutdown).unwrap();
