@@ -7,7 +7,9 @@
 use std::sync::Arc;
 
 use flexcrank::model::coupled::{Coupled, Options, Terms};
-use flexcrank::model::{modal_analysis, Formulation, FormulationKind, ModelConfig, RawModel};
+use flexcrank::model::{
+    modal_analysis, Formulation, FormulationKind, ModelConfig, RawModel, TorqueSource,
+};
 use flexcrank::{Simulator, State};
 
 fn coupled(edit: impl FnOnce(&mut RawModel)) -> ModelConfig {
@@ -164,16 +166,18 @@ fn kinetic_energy(cfg: &ModelConfig, z: &[f64], zd: &[f64], s: &State) -> f64 {
 /// and on its links stiffened by 10⁴ (their high modes ring at the start).
 /// The bound: the rule leaves at most 1e-9 × max|z̈| (~1e-6 rad/s² here)
 /// per step, which moves φ by at most γΔt·1e-6·(1 s)² ≈ 5e-12 × 10⁵ steps
-/// ≈ 3e-7 rad if every step's remainder added up; measured 8e-13 rad on
-/// the paper's mechanism (both meshes) and 1e-8 rad on the stiff links,
-/// ~2 % of the trapezoidal rule's own phase error (5e-7 rad, see the
-/// stiff limit). Starting from z̈ extrapolated quadratically (off by
-/// O(Δt³)), a step takes one iteration but for the contraction's due
-/// measurement every 100 steps: fewer than 1.05 per step on average
-/// (measured 1.012 and 1.013 with n_rod = 2 and 8; the linear
-/// extrapolation took 1.15 and 1.19), and fewer than 1.8 on the stiff
-/// links (measured 1.58). A fixed two iterations (tolerance 0) stay within
-/// 1e-11 rad of the converged solution (measured 6e-14 and 3e-13).
+/// ≈ 3e-7 rad if every step's remainder added up; measured 8e-13 and
+/// 4e-13 rad on the paper's mechanism (n_rod = 2, 8) and 3e-9 rad on the
+/// stiff links, under 1 % of the trapezoidal rule's own phase error (5e-7
+/// rad, see the stiff limit). Starting from z̈ extrapolated quadratically
+/// (off by O(Δt³)) plus the recurrence of that extrapolation's errors, a
+/// step takes one iteration but for the contraction's due measurement
+/// every 100 steps: fewer than 1.05 per step on average (measured 1.011
+/// and 1.012 with n_rod = 2 and 8; the linear extrapolation took 1.15 and
+/// 1.19), and fewer than 1.1 on the stiff links, whose high modes ring
+/// (measured 1.031; 1.58 with the quadratic extrapolation alone). A fixed
+/// two iterations (tolerance 0) stay within 1e-11 rad of the converged
+/// solution (measured 8e-13 and 4e-14).
 #[test]
 fn newton_tolerance_reaches_the_discrete_solution() {
     let stiff = |r: &mut RawModel| {
@@ -183,7 +187,7 @@ fn newton_tolerance_reaches_the_discrete_solution() {
     let cases: [(&str, ModelConfig, f64); 3] = [
         ("paper", coupled(|_| {}), 1.05),
         ("n_rod 8", coupled(|r| r.mesh.n_rod = 8), 1.05),
-        ("stiff", coupled(stiff), 1.8),
+        ("stiff", coupled(stiff), 1.1),
     ];
     for (name, cfg, most_per_step) in cases {
         let phi_after = |newton: Option<(usize, f64)>| {
@@ -217,6 +221,53 @@ fn newton_tolerance_reaches_the_discrete_solution() {
             assert!((two - six).abs() < 1e-11, "{name}: {two} vs {six}");
         }
     }
+}
+
+/// Commands as a controller under test sends them: held over each 1-ms
+/// tick (100 steps), a new value at every tick, alternating in sign and
+/// growing as node_bench's controller's do (here from its value after
+/// 30 s, 0.03 N·m). Each step in the torque sets the coupled model's mode
+/// 8 (17.5 kHz, the crank bending against the free shaft) ringing, and
+/// the quadratic extrapolation misses it by about its amplitude. The
+/// default iteration stays within 1e-10 rad of six iterations every step
+/// over 1 s (the trapezoidal rule's own error on this run, Δt/4 against
+/// Δt, is 1.15e-7 rad; one iteration every step leaves 2.6e-7; measured
+/// 2.2e-12), in fewer than 1.75 iterations per step (measured 1.629; with
+/// the quadratic extrapolation alone, 1.974). The bound on the count checks that the recurrence of
+/// the extrapolation's errors (`model::coupled`) predicts the ringing.
+#[test]
+fn commands_that_step_every_tick_keep_the_discrete_solution() {
+    let cfg = coupled(|r| r.torque.source = TorqueSource::Command);
+    let run = |newton: Option<(usize, f64)>| {
+        let mut engine = Coupled::new(&cfg).unwrap();
+        if let Some((n, tol)) = newton {
+            engine.set_newton(n, tol);
+        }
+        let mut phi = Vec::new();
+        let mut k = 0u64;
+        for tick in 30_000u64..31_000 {
+            let sign = if tick % 2 == 0 { 1.0 } else { -1.0 };
+            let command = sign * 1e-6 * tick as f64;
+            for _ in 0..100 {
+                k += 1;
+                engine.step(k as f64 * cfg.dt, command).unwrap();
+            }
+            phi.push(engine.coordinates()[0]);
+        }
+        (phi, engine.iterations_taken() as f64 / k as f64)
+    };
+    let (six, _) = run(Some((6, 0.0)));
+    let (default, per_step) = run(None);
+    let off = default
+        .iter()
+        .zip(&six)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "stepped commands: default off by {off:.1e} rad at {per_step:.3} iterations per step"
+    );
+    assert!(off < 1e-10, "off by {off} rad");
+    assert!(per_step < 1.75, "{per_step} iterations per step");
 }
 
 /// Free motion from 50 rad/s, no damping, no torque: the total energy,

@@ -24,7 +24,11 @@
 //! the discrete equations, contracting the error by ~10⁻³ or better per
 //! iteration (measured 10⁻⁵–10⁻⁴ on the paper's mechanism). The iteration
 //! starts from z̈ extrapolated quadratically from the last three steps
-//! (3z̈ₙ − 3z̈ₙ₋₁ + z̈ₙ₋₂, off by O(Δt³)) and stops, as a simplified
+//! (3z̈ₙ − 3z̈ₙ₋₁ + z̈ₙ₋₂, off by O(Δt³)) plus the learnt recurrence of
+//! that extrapolation's own errors, which predicts a mode that rings
+//! (`Ringing`: a command that steps at every control tick sets the
+//! crank's mode of 17.5 kHz ringing, which the extrapolation alone misses
+//! by about its amplitude). It stops, as a simplified
 //! Newton method does (Hairer and Wanner's stopping rule), when the
 //! corrections still to come,
 //! θ/(1 − θ)‖Δ‖∞ at the last measured contraction θ = ‖Δ₂‖/‖Δ₁‖, are at
@@ -34,10 +38,13 @@
 //! mechanism a step then takes 1.01 iterations on average (the second
 //! ones are the due measurements), and φ after 1 s is within ~1e-12 rad
 //! of the converged discrete solution (six iterations every step); the
-//! stiff links (E × 10⁴), whose high modes ring at the start, take 1.6
-//! and are within ~1e-8 rad, ~2 % of the trapezoidal rule's own phase
-//! error. A fixed count is
-//! [`Options::tolerance`] = 0: two iterations then leave ~1e-13 rad at 1 s.
+//! stiff links (E × 10⁴), whose high modes ring at the start, take 1.03
+//! (1.58 from the extrapolation alone) and are within ~3e-9 rad, under
+//! 1 % of the trapezoidal rule's own phase error; commands that step
+//! every 1-ms tick take 1.6 (the ringing's second iterations are needed:
+//! one leaves more than the trapezoidal rule's own error). A fixed count
+//! is [`Options::tolerance`] = 0: two iterations then leave ~1e-12 rad at
+//! 1 s.
 //! One iteration in every step is not enough: where the links are stiff
 //! or undamped, the accelerations of their high modes alternate from step
 //! to step, extrapolate badly, and the stiff limit's φ drifts by ~1e-5 rad
@@ -131,6 +138,89 @@ pub const TOLERANCE: f64 = 1e-9;
 /// this often.
 const THETA_AGE: u32 = 100;
 
+/// The errors of the quadratic extrapolation of z̈ and the recurrence
+/// they follow: eₙ₊₁ ≈ p eₙ − q eₙ₋₁, fitted by least squares over all
+/// coordinates and the past steps, each step's weight [`FORGET`] times
+/// the next one's. A ringing mode's accelerations follow such a
+/// recurrence (p = 2ρ cos Ω, q = ρ² for its frequency Ω and decay ρ per
+/// step), and so do the extrapolation's errors of them, which the fitted
+/// recurrence then predicts; where the motion is smooth the errors are
+/// O(Δt³), and so is the term added.
+#[derive(Debug, Clone)]
+struct Ringing {
+    /// eₙ and eₙ₋₁, per coordinate.
+    e1: Vec<f64>,
+    e2: Vec<f64>,
+    /// The last step's quadratic extrapolation (of this step's z̈).
+    last: Vec<f64>,
+    /// The normal equations' sums: Σe₁², Σe₁e₂, Σe₂², Σe e₁, Σe e₂.
+    sums: [f64; 5],
+}
+
+/// The weight of the previous step's terms in [`Ringing`]'s sums: a
+/// memory of ~5 steps, short against a mode that rings for tens of steps
+/// (the measured best of those tried on config/hil.yaml, README,
+/// Performance).
+const FORGET: f64 = 0.8;
+
+impl Ringing {
+    fn new(n: usize) -> Self {
+        Ringing {
+            e1: vec![0.0; n],
+            e2: vec![0.0; n],
+            last: vec![0.0; n],
+            sums: [0.0; 5],
+        }
+    }
+
+    /// At a start from z̈: no errors yet (the extrapolation holds z̈).
+    fn reset(&mut self, zdd: &[f64]) {
+        self.e1.fill(0.0);
+        self.e2.fill(0.0);
+        self.last.copy_from_slice(zdd);
+        self.sums = [0.0; 5];
+    }
+
+    /// Takes the committed z̈ (the last step's result): its extrapolation's
+    /// error joins the sums and the history, and the fitted (p, q) comes
+    /// back; (0, 0), the plain extrapolation, where the fit is singular or
+    /// not finite.
+    fn learn(&mut self, zdd: &[f64]) -> (f64, f64) {
+        let n = zdd.len();
+        let (e1, e2, last) = (&mut self.e1[..n], &mut self.e2[..n], &self.last[..n]);
+        let s = &mut self.sums;
+        for v in s.iter_mut() {
+            *v *= FORGET;
+        }
+        for i in 0..n {
+            let e = zdd[i] - last[i];
+            s[0] += e1[i] * e1[i];
+            s[1] += e1[i] * e2[i];
+            s[2] += e2[i] * e2[i];
+            s[3] += e * e1[i];
+            s[4] += e * e2[i];
+            e2[i] = e1[i];
+            e1[i] = e;
+        }
+        // e ≈ p e₁ + m e₂ with m = −q, by Cramer's rule; a determinant
+        // that is not clearly positive (the two histories nearly
+        // parallel, or none yet) leaves the plain extrapolation.
+        let det = s[0] * s[2] - s[1] * s[1];
+        // false also where a sum is NaN.
+        let clear = det > 1e-12 * s[0] * s[2];
+        if !clear {
+            return (0.0, 0.0);
+        }
+        let p = (s[3] * s[2] - s[4] * s[1]) / det;
+        let m = (s[0] * s[4] - s[1] * s[3]) / det;
+        if !(p.is_finite() && m.is_finite()) {
+            return (0.0, 0.0);
+        }
+        // A recurrence that does not grow: |p| ≤ 2, 0 ≤ q ≤ 1.
+        (p.clamp(-2.0, 2.0), (-m).clamp(0.0, 1.0))
+    }
+}
+
 /// One link: its body, its interior condensation, its coordinates' place.
 #[derive(Debug, Clone)]
 struct Part {
@@ -172,6 +262,8 @@ pub struct Coupled {
     zdd: Vec<f64>,
     zdd_prev: Vec<f64>,
     zdd_prev2: Vec<f64>,
+    /// The part of Newton's start that learns a ringing mode.
+    ringing: Ringing,
     zt: Vec<f64>,
     zdt: Vec<f64>,
     zn: Vec<f64>,
@@ -354,6 +446,7 @@ impl Coupled {
             zdd: zero(n),
             zdd_prev: zero(n),
             zdd_prev2: zero(n),
+            ringing: Ringing::new(n),
             zt: zero(n),
             zdt: zero(n),
             zn: zero(n),
@@ -896,6 +989,7 @@ impl Formulation for Coupled {
         // At the start, the extrapolation has one point: hold it.
         self.zdd_prev.copy_from_slice(&self.zdd);
         self.zdd_prev2.copy_from_slice(&self.zdd);
+        self.ringing.reset(&self.zdd);
         self.angle = Angle::new(self.z[0]);
         self.committed_hub().map_err(|_| {
             StartError::Mass(NotPositiveDefinite {
@@ -922,13 +1016,19 @@ impl Formulation for Coupled {
                 &self.zdd_prev2[..n],
             );
             let (zt, zdt, zddn) = (&mut self.zt[..n], &mut self.zdt[..n], &mut self.zddn[..n]);
+            let (p, q) = self.ringing.learn(zdd);
+            let r = &mut self.ringing;
+            let (e1, e2, last) = (&r.e1[..n], &r.e2[..n], &mut r.last[..n]);
             for i in 0..n {
                 zt[i] = z[i] + dt * zd[i] + cx * zdd[i];
                 zdt[i] = zd[i] + cv * zdd[i];
                 // Newton starts from the accelerations extrapolated
-                // quadratically from the last three steps (see the module
-                // documentation).
-                zddn[i] = 3.0 * (zdd[i] - zp[i]) + zq[i];
+                // quadratically from the last three steps, plus the
+                // recurrence of that extrapolation's errors (see the
+                // module documentation).
+                let quadratic = 3.0 * (zdd[i] - zp[i]) + zq[i];
+                last[i] = quadratic;
+                zddn[i] = quadratic + p * e1[i] - q * e2[i];
             }
         }
         // The stopping rule's scale, max(‖z̈‖∞, 1), from the last step.
