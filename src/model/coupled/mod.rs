@@ -41,7 +41,7 @@
 //! stiff links (E × 10⁴), whose high modes ring at the start, take 1.03
 //! (1.58 from the extrapolation alone) and are within ~3e-9 rad, under
 //! 1 % of the trapezoidal rule's own phase error; commands that step
-//! every 1-ms tick take 1.6 (the ringing's second iterations are needed:
+//! every 1-ms tick take 1.57 (the ringing's second iterations are needed:
 //! one leaves more than the trapezoidal rule's own error). A fixed count
 //! is [`Options::tolerance`] = 0: two iterations then leave ~1e-12 rad at
 //! 1 s.
@@ -158,10 +158,11 @@ struct Ringing {
 }
 
 /// The weight of the previous step's terms in [`Ringing`]'s sums: a
-/// memory of ~5 steps, short against a mode that rings for tens of steps
-/// (the measured best of those tried on config/hil.yaml, README,
-/// Performance).
-const FORGET: f64 = 0.8;
+/// memory of ~2 steps, short against a mode that rings for tens of steps.
+/// Of 0.2–0.95 tried on config/hil.yaml (README, Performance), 0.4–0.6
+/// took the fewest iterations; 0.8 took 13 % more under node_bench's
+/// command, 0.9 as many as no recurrence.
+const FORGET: f64 = 0.5;
 
 impl Ringing {
     fn new(n: usize) -> Self {
