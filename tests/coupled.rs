@@ -233,8 +233,9 @@ fn newton_tolerance_reaches_the_discrete_solution() {
 /// over 1 s (the trapezoidal rule's own error on this run, Δt/4 against
 /// Δt, is 1.15e-7 rad; one iteration every step leaves 2.6e-7; measured
 /// 3.2e-11), in fewer than 1.75 iterations per step (measured 1.574; with
-/// the quadratic extrapolation alone, 1.974). The bound on the count checks that the recurrence of
-/// the extrapolation's errors (`model::coupled`) predicts the ringing.
+/// the quadratic extrapolation alone, 1.974). The bound on the count
+/// checks that the recurrence of the extrapolation's errors
+/// (`model::coupled`) predicts the ringing.
 #[test]
 fn commands_that_step_every_tick_keep_the_discrete_solution() {
     let cfg = coupled(|r| r.torque.source = TorqueSource::Command);

@@ -18,10 +18,10 @@
 //! rule's tolerance: the runs now differ by their Newton remainders, not by
 //! round-off. So the coupled case is held against the converged discrete
 //! solution (six iterations every step) too: 87f28aa's run is within
-//! 9.5e-10 of each coordinate's peak of it (measured; worst in θ₇), today's
-//! within 1.5e-10 (also θ₇). The bounds, 1.5e-9 and 3e-10 of the peak, leave 1.6
-//! and 2 times those; today's run against 87f28aa's, every column, within
-//! 1.5e-9 of the peak.
+//! 9.5e-10 of each coordinate's peak of it (measured; worst in θ₇),
+//! today's within 1.5e-10 (also θ₇). The bounds, 1.5e-9 and 3e-10 of the
+//! peak, leave 1.6 and 2 times those; today's run against 87f28aa's, every
+//! column, within 1.5e-9 of the peak.
 
 use std::path::Path;
 
