@@ -166,18 +166,20 @@ fn kinetic_energy(cfg: &ModelConfig, z: &[f64], zd: &[f64], s: &State) -> f64 {
 /// and on its links stiffened by 10⁴ (their high modes ring at the start).
 /// The bound: the rule leaves at most 1e-9 × max|z̈| (~1e-6 rad/s² here)
 /// per step, which moves φ by at most γΔt·1e-6·(1 s)² ≈ 5e-12 × 10⁵ steps
-/// ≈ 3e-7 rad if every step's remainder added up; measured 9e-14 and
-/// 4e-13 rad on the paper's mechanism (n_rod = 2, 8) and 2.4e-9 rad on the
-/// stiff links, under 1 % of the trapezoidal rule's own phase error (5e-7
-/// rad, see the stiff limit). Starting from z̈ extrapolated quadratically
-/// (off by O(Δt³)) plus the recurrence of that extrapolation's errors, a
-/// step takes one iteration but for the contraction's due measurement
-/// every 100 steps: fewer than 1.05 per step on average (measured 1.011
-/// and 1.013 with n_rod = 2 and 8; the linear extrapolation took 1.15 and
-/// 1.19), and fewer than 1.1 on the stiff links, whose high modes ring
-/// (measured 1.030; 1.58 with the quadratic extrapolation alone). A fixed
-/// two iterations (tolerance 0) stay within 1e-11 rad of the converged
-/// solution (measured 8e-14 both).
+/// ≈ 3e-7 rad if every step's remainder added up; measured 4.7e-12 and
+/// 1.8e-12 rad on the paper's mechanism (n_rod = 2, 8) and 8.7e-11 rad on
+/// the stiff links, under 1 % of the trapezoidal rule's own phase error
+/// (5e-7 rad, see the stiff limit). Starting from z̈ extrapolated
+/// quadratically (off by O(Δt³)) plus the recurrence of that
+/// extrapolation's errors, a step takes one iteration but for the
+/// contraction's due measurement every 100 steps: fewer than 1.05 per
+/// step on average (measured 1.010 and 1.011 with n_rod = 2 and 8; the
+/// linear extrapolation took 1.15 and 1.19), and fewer than 1.1 on the
+/// stiff links, whose high modes ring (measured 1.010; 1.58 with the
+/// quadratic extrapolation alone, 1.030 with a recurrence of order 2). A
+/// fixed two iterations (tolerance 0) stay within 1e-11 rad of the
+/// converged solution on the paper's mechanism (measured 1.2e-12 and
+/// 8.6e-13).
 #[test]
 fn newton_tolerance_reaches_the_discrete_solution() {
     let stiff = |r: &mut RawModel| {
@@ -232,10 +234,10 @@ fn newton_tolerance_reaches_the_discrete_solution() {
 /// default iteration stays within 1e-10 rad of six iterations every step
 /// over 1 s (the trapezoidal rule's own error on this run, Δt/4 against
 /// Δt, is 1.15e-7 rad; one iteration every step leaves 2.6e-7; measured
-/// 3.2e-11), in fewer than 1.75 iterations per step (measured 1.574; with
-/// the quadratic extrapolation alone, 1.974). The bound on the count
-/// checks that the recurrence of the extrapolation's errors
-/// (`model::coupled`) predicts the ringing.
+/// 6.8e-11), in fewer than 1.3 iterations per step (measured 1.150; with
+/// the quadratic extrapolation alone, 1.974; with a recurrence of order 2,
+/// 1.574). The bound on the count checks that the recurrence of the
+/// extrapolation's errors (`model::coupled`) predicts the ringing.
 #[test]
 fn commands_that_step_every_tick_keep_the_discrete_solution() {
     let cfg = coupled(|r| r.torque.source = TorqueSource::Command);
@@ -268,7 +270,7 @@ fn commands_that_step_every_tick_keep_the_discrete_solution() {
         "stepped commands: default off by {off:.1e} rad at {per_step:.3} iterations per step"
     );
     assert!(off < 1e-10, "off by {off} rad");
-    assert!(per_step < 1.75, "{per_step} iterations per step");
+    assert!(per_step < 1.3, "{per_step} iterations per step");
 }
 
 /// Free motion from 50 rad/s, no damping, no torque: the total energy,

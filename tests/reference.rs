@@ -19,8 +19,12 @@
 //! round-off. So the coupled case is held against the converged discrete
 //! solution (six iterations every step) too: 87f28aa's run is within
 //! 9.5e-10 of each coordinate's peak of it (measured; worst in θ₇),
-//! today's within 1.5e-10 (also θ₇). The bounds, 1.5e-9 and 3e-10 of the
-//! peak, leave 1.6 and 2 times those; today's run against 87f28aa's, every
+//! today's within 9.8e-10 (also θ₇; 1.5e-10 with the recurrence of order
+//! 2, which took a second iteration more often, so that fewer steps ended
+//! near the tolerance; the start of today skips its fit where the errors
+//! are negligible, and more steps end near it still). Both are what the
+//! stopping rule's tolerance leaves here; the bound, 1.5e-9 of the peak
+//! for both, leaves 1.5 times that; today's run against 87f28aa's, every
 //! column, within 1.5e-9 of the peak.
 
 use std::path::Path;
@@ -175,5 +179,5 @@ fn coupled_refined_runs_are_within_their_newton_remainders() {
         "against six iterations every step: 87f28aa's run {old:.2e} of the peak (in {old_name}), today's {new:.2e} (in {new_name})"
     );
     assert!(old <= 1.5e-9, "87f28aa's run: {old_name} off by {old:e}");
-    assert!(new <= 3e-10, "today's run: {new_name} off by {new:e}");
+    assert!(new <= 1.5e-9, "today's run: {new_name} off by {new:e}");
 }

@@ -18,6 +18,9 @@ use crate::fem::band::NotPositiveDefinite;
 /// and finite; `a` and `b` are then unspecified.
 // Triangular kernels index rows and columns of the same arrays.
 #[allow(clippy::needless_range_loop)]
+// Inlined into each caller, as it was while each N had one: a call costs
+// the coupled step's hub solve ~4 % of the step (measured, 2026-12-20).
+#[inline(always)]
 pub fn ldlt_solve<const N: usize>(
     a: &mut [[f64; N]; N],
     b: &mut [f64; N],
