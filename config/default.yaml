@@ -57,3 +57,4 @@ flexcrank:
       visual_rate: 30.0         # Hz of simulated time, deformed-shape markers
       deflection_scale: 1000.0  # markers magnify the elastic deflections (um -> mm)
       cpu_affinity: []          # CPUs for all the node's threads; empty: any (see config/hil.yaml)
+      cpu_dma_latency_us: -1    # PM QoS request while running (0: CPUs poll, never sleep; root); -1: none

@@ -54,3 +54,5 @@ flexcrank:
       deflection_scale: 1000.0  # markers magnify the elastic deflections (um -> mm)
       cpu_affinity: [1]         # all the node's threads on CPU 1 (ros2_control's cpu_affinity);
                                 #   keep the controller on the other CPUs
+      cpu_dma_latency_us: -1    # 0 on a machine given to the test (root): the CPUs poll instead of
+                                #   sleeping, and wake-ups come on time (README, Performance)

@@ -493,6 +493,47 @@ async fn cpu_affinity_pins_every_thread() {
     assert!(node.stderr().contains(&format!("pinned to CPUs [{cpu}]")));
 }
 
+/// node.cpu_dma_latency_us holds a PM QoS request while the node runs:
+/// the kernel's aggregate on /dev/cpu_dma_latency reads back as the value
+/// asked for once the node reports, and as before once it stops (the
+/// request goes with the file). Where this process may not open the
+/// device (not root), the node may not either: it refuses to start, exit
+/// code 2, naming the parameter.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
+async fn cpu_latency_request_is_held_while_the_node_runs() {
+    require_isolation();
+    let read = || -> std::io::Result<i32> {
+        let b = std::fs::read(flexcrank::ros::pacer::LATENCY_DEVICE)?;
+        Ok(i32::from_ne_bytes(b[..4].try_into().unwrap()))
+    };
+    // 7 µs: below any default (2e9), so the aggregate shows it.
+    let args = ["node", "--ros-args", "-p", "node.cpu_dma_latency_us:=7"];
+    let Ok(before) = read() else {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_flexcrank"))
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains("node.cpu_dma_latency_us 7"), "{err}");
+        return;
+    };
+    assert!(before > 7, "another request of {before} µs is held");
+    let mut node = start_node(47, &args);
+    let mut peer = RustPeer::new(47, "latency_peer");
+    let diag = peer.diagnostics();
+    let d = next_where(&diag, Duration::from_secs(20), |_| true).await;
+    assert!(d.is_some(), "a diagnostics report: {}", node.stderr());
+    let held = read().unwrap();
+    peer.close().await;
+    let (code, _) = stop_in_async(&mut node, libc::SIGINT);
+    assert_eq!(code, Some(0), "{}", node.stderr());
+    assert_eq!(held, 7);
+    assert_eq!(read().unwrap(), before);
+    assert!(node.stderr().contains("latency held at 7 µs"));
+}
+
 /// Bad ROS arguments and environment are refused before any DDS traffic,
 /// with exit code 2 and the argument named.
 #[test]

@@ -117,6 +117,7 @@ fn exit_code(e: &anyhow::Error) -> u8 {
                 || c.is::<flexcrank::model::InvalidConfig>()
                 || c.is::<flexcrank::section::SectionError>()
                 || c.is::<flexcrank::ros::pacer::AffinityError>()
+                || c.is::<flexcrank::ros::pacer::LatencyError>()
                 || c.downcast_ref::<flexcrank::foxglove::ViewError>()
                     .is_some_and(|v| v.is_bad_address())
                 || c.downcast_ref::<BagError>().is_some_and(|b| {

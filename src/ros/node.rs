@@ -20,7 +20,7 @@ use super::convert::StateContext;
 use super::inputs::{joint_commands, torque_commands, CommandPath, CommandPoll};
 use super::msgs::*;
 use super::outputs::Outputs;
-use super::pacer::{pin_to, AffinityError};
+use super::pacer::{hold_cpu_latency, pin_to, AffinityError, LatencyError};
 use super::params::Params;
 use super::recorder::{wall_ns, RecordSettings, Recorder};
 use super::services::{ask, serve};
@@ -81,6 +81,9 @@ pub enum NodeError {
     /// node.cpu_affinity cannot be applied.
     #[error("cannot pin the node to its CPUs")]
     Affinity(#[from] AffinityError),
+    /// node.cpu_dma_latency_us cannot be held.
+    #[error("cannot hold the CPU latency request")]
+    Latency(#[from] LatencyError),
     /// The Foxglove live view cannot be served.
     #[error("cannot start the Foxglove live view")]
     Foxglove(#[from] ViewError),
@@ -134,6 +137,18 @@ pub fn run(settings: NodeSettings) -> Result<(), NodeError> {
         pin_to(&cpus)?;
         log::info!("all threads pinned to CPUs {cpus:?} (node.cpu_affinity)");
     }
+    // Held (the file open) until the node returns; the kernel drops the
+    // request when it closes, also if the process dies.
+    let us = settings.params.node.cpu_dma_latency_us;
+    let _latency = if us >= 0 {
+        // Checked: at most CPU_LATENCY_MAX, which an i32 holds.
+        let us = i32::try_from(us).unwrap_or(i32::MAX);
+        let held = hold_cpu_latency(us)?;
+        log::info!("CPU wake-up latency held at {us} µs (node.cpu_dma_latency_us)");
+        Some(held)
+    } else {
+        None
+    };
     // The simulator first: a model that cannot start fails before any DDS traffic.
     let sim = Simulator::new(&settings.params.model)?;
     let rt = create(

@@ -143,6 +143,38 @@ pub enum AffinityError {
     },
 }
 
+/// Why the CPU latency request cannot be held.
+#[derive(Debug, thiserror::Error)]
+#[error("node.cpu_dma_latency_us {us}: cannot hold a request on {LATENCY_DEVICE}: {source}")]
+pub struct LatencyError {
+    /// The latency asked for, µs.
+    pub us: i32,
+    /// What the device said.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// The kernel's PM QoS device for the CPUs' wake-up latency.
+pub const LATENCY_DEVICE: &str = "/dev/cpu_dma_latency";
+
+/// Asks the kernel to keep every CPU's wake-up latency at most `us` µs
+/// (0: idle CPUs poll instead of sleeping; on a VM's vCPU, no halt to the
+/// host) for as long as the returned file stays open, as cyclictest does.
+///
+/// # Errors
+/// [`LatencyError`] if the device cannot be opened or written (it needs
+/// write access to it, by default root only).
+pub fn hold_cpu_latency(us: i32) -> Result<std::fs::File, LatencyError> {
+    use std::io::Write;
+    let fail = |source| LatencyError { us, source };
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(LATENCY_DEVICE)
+        .map_err(fail)?;
+    f.write_all(&us.to_ne_bytes()).map_err(fail)?;
+    Ok(f)
+}
+
 /// The CPUs the calling thread may run on.
 pub fn allowed_cpus() -> Vec<usize> {
     // SAFETY: cpu_set_t is plain data; zeroed is the empty set.

@@ -86,6 +86,9 @@ pub struct RawNode {
     pub deflection_scale: f64,
     /// CPUs the node's threads may run on (empty: any).
     pub cpu_affinity: Vec<i64>,
+    /// A PM QoS request held on /dev/cpu_dma_latency while the node runs,
+    /// µs; −1: none.
+    pub cpu_dma_latency_us: i64,
 }
 
 impl Default for RawNode {
@@ -118,12 +121,19 @@ impl Default for RawNode {
             deflection_scale: 1000.0,
             // Any CPU, as the scheduler likes.
             cpu_affinity: Vec::new(),
+            // No request: idle CPUs sleep as the kernel likes (a request
+            // keeps them polling, which burns the core).
+            cpu_dma_latency_us: -1,
         }
     }
 }
 
 /// CPU ids a CPU set can hold (glibc's CPU_SETSIZE).
 pub const CPU_IDS: i64 = 1024;
+
+/// The largest CPU latency request the kernel takes, µs (its default,
+/// no constraint).
+pub const CPU_LATENCY_MAX: i64 = 2_000_000_000;
 
 /// The checked node settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -231,6 +241,13 @@ impl NodeConfig {
                 "node.cpu_affinity",
                 format!("{cpus:?}"),
                 &format!("CPU id {} is listed twice", dup.1),
+            ));
+        }
+        if !(n.cpu_dma_latency_us == -1 || (0..=CPU_LATENCY_MAX).contains(&n.cpu_dma_latency_us)) {
+            return Err(invalid(
+                "node.cpu_dma_latency_us",
+                n.cpu_dma_latency_us,
+                &format!("must be -1 (no request) or an integer from 0 to {CPU_LATENCY_MAX}"),
             ));
         }
         if !(1..=10_000).contains(&n.qos_depth) {
@@ -568,6 +585,11 @@ mod tests {
             ("{cpu_affinity: [-1]}", "node.cpu_affinity"),
             ("{cpu_affinity: [1024]}", "node.cpu_affinity"),
             ("{cpu_affinity: [0, 1, 0]}", "node.cpu_affinity"),
+            ("{cpu_dma_latency_us: -2}", "node.cpu_dma_latency_us"),
+            (
+                "{cpu_dma_latency_us: 2000000001}",
+                "node.cpu_dma_latency_us",
+            ),
         ] {
             match with("node", value).unwrap_err() {
                 ParamsError::Invalid(e) => assert_eq!(e.key, named, "{e}"),
@@ -687,6 +709,10 @@ mod tests {
             get("node.deflection_scale"),
             Some(ParameterValue::Double(1000.0))
         );
-        assert_eq!(p.len(), 39);
+        assert_eq!(
+            get("node.cpu_dma_latency_us"),
+            Some(ParameterValue::Integer(-1))
+        );
+        assert_eq!(p.len(), 40);
     }
 }
