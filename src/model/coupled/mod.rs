@@ -245,7 +245,8 @@ impl Ringing {
             self.b[j] = FORGET * self.b[j] + eh[j];
         }
         self.e_e = FORGET * self.e_e + e_e;
-        // false where an error is NaN (the solve then refuses the fit).
+        // f64::max passes over a NaN error; the sums then hold it, and the
+        // solve below refuses the fit.
         if largest <= negligible {
             return [0.0; ORDER];
         }
