@@ -16,6 +16,8 @@
 //!    makes the controller read best effort, BENCH_RECORD=DIR records a bag,
 //!    BUSY_WAIT_US=N sets node.busy_wait_us, BENCH_FOXGLOVE=1 serves the
 //!    Foxglove live view with one client subscribed to every channel.
+//!    BENCH_NODE_PARAMS="NAME:=VALUE ..." passes more parameters to the
+//!    node (a lighter model shows what the node costs besides its solve).
 //!    BENCH_VISUALS_DELTA=N runs it N more times with /tf, the markers and
 //!    the live view off (node.publish_tf false, one picture only),
 //!    alternating with N − 1 more runs with them on, and prints the CPU
@@ -26,13 +28,19 @@
 //!    median of 1-s periods) and its overruns beside the floor's wake-ups
 //!    more than one period late.
 //! 3. Lockstep with the same controller for 5 s: cycles per second.
+//!
+//! BENCH_CPU_LATENCY=US holds a PM QoS request of US µs on
+//! /dev/cpu_dma_latency for the whole invocation (root only), as the
+//! node's `node.cpu_dma_latency_us` does: the floor and the node run under
+//! the same request, so that their ratio compares like with like. The
+//! request is system-wide; the node itself is started without one.
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
 use flexcrank::ros::node::make_context;
-use flexcrank::ros::pacer::{measure_wakeups, pin_to};
+use flexcrank::ros::pacer::{hold_cpu_latency, measure_wakeups, pin_to, LATENCY_DEVICE};
 use flexcrank::ros::params::Params;
 use flexcrank::ros::topics::reliable;
 use futures::{SinkExt, StreamExt};
@@ -66,6 +74,14 @@ fn start(domain: u16, extra: &[&str], foxglove: bool) -> Child {
         "node.busy_wait_us:={}",
         std::env::var("BUSY_WAIT_US").unwrap_or_else(|_| "0.0".into())
     ));
+    // BENCH_NODE_PARAMS="NAME:=VALUE ...": more parameters for the node,
+    // e.g. a lighter model to measure what the node costs besides its
+    // solve.
+    if let Ok(list) = std::env::var("BENCH_NODE_PARAMS") {
+        for p in list.split_whitespace() {
+            args.extend(["-p".into(), p.into()]);
+        }
+    }
     // BENCH_NODE_CPUS=LIST: pin the node (all its threads) to these CPUs
     // with taskset, e.g. 1 for one core.
     let mut cmd = match std::env::var("BENCH_NODE_CPUS") {
@@ -80,9 +96,34 @@ fn start(domain: u16, extra: &[&str], foxglove: bool) -> Child {
         .args(extra)
         .env("ROS_DOMAIN_ID", domain.to_string())
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(std::fs::File::create(node_log(domain)).expect("the node's log file"))
         .spawn()
         .expect("start the node (build it first: cargo build --release)")
+}
+
+/// Where the node of `domain` logs (its stderr), in the temp directory.
+fn node_log(domain: u16) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("node_bench-{}-{domain}.log", std::process::id()))
+}
+
+/// Ends the bench when the node did not appear: says whether it exited
+/// (with what it logged) or is still running undiscovered.
+fn no_discovery(child: &mut Child, domain: u16) -> ! {
+    let log = node_log(domain);
+    match child.try_wait() {
+        Ok(Some(status)) => {
+            let text = std::fs::read_to_string(&log).unwrap_or_default();
+            eprintln!("node_bench: the node exited ({status}) before discovery; it said:\n{text}");
+        }
+        _ => {
+            let _ = child.kill();
+            eprintln!(
+                "node_bench: the node was not discovered within 10 s (its log: {})",
+                log.display()
+            );
+        }
+    }
+    std::process::exit(1);
 }
 
 /// A task's CPU time in ns and its number of runs on a CPU (each wake-up
@@ -225,15 +266,21 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     let spin = tokio::spawn(async move {
         let _ = spinner.spin().await;
     });
-    tokio::time::timeout(
+    if tokio::time::timeout(
         Duration::from_secs(10),
         p.cmd.wait_for_subscription(&p.node),
     )
     .await
-    .expect("discovery");
-    tokio::time::timeout(Duration::from_secs(10), p.ms.wait_for_publisher(&p.node))
+    .is_err()
+    {
+        no_discovery(&mut child, domain);
+    }
+    if tokio::time::timeout(Duration::from_secs(10), p.ms.wait_for_publisher(&p.node))
         .await
-        .expect("discovery");
+        .is_err()
+    {
+        no_discovery(&mut child, domain);
+    }
     // The node listens before it joins DDS: after discovery it serves.
     let fox_count = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
     let fox_task = foxglove.then(|| {
@@ -315,6 +362,7 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     // SAFETY: kill(2) on our child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let _ = child.wait();
+    let _ = std::fs::remove_file(node_log(domain));
     diag_task.abort();
     if let Some(t) = fox_task {
         t.abort();
@@ -470,6 +518,27 @@ async fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(((seconds / 2.0).ceil() as u64).max(1));
     let cpus = node_cpus();
+    // BENCH_CPU_LATENCY=US: one request held across the floor and the node
+    // (the kernel drops it when `_latency` closes, at exit).
+    let _latency = std::env::var("BENCH_CPU_LATENCY").ok().map(|v| {
+        let us = v
+            .parse::<i32>()
+            .ok()
+            .filter(|&us| us >= 0)
+            .unwrap_or_else(|| {
+                eprintln!("node_bench: BENCH_CPU_LATENCY={v:?} is not a latency in µs (0 or more)");
+                std::process::exit(2);
+            });
+        let held = hold_cpu_latency(us).unwrap_or_else(|e| {
+            eprintln!(
+                "node_bench: BENCH_CPU_LATENCY={us}: cannot hold a request on {LATENCY_DEVICE}: {}",
+                e.source
+            );
+            std::process::exit(2);
+        });
+        println!("CPU wake-up latency request: {us} µs held on {LATENCY_DEVICE} for the whole run");
+        held
+    });
 
     // 2. The floor before, 1. the node, 2. the floor after.
     let before = floor(bare_seconds, &cpus);
@@ -564,8 +633,9 @@ async fn main() {
     }
 
     // 3. Lockstep.
-    let mut child = start(72, &["-p", "node.lockstep:=true"], false);
-    let ctx = make_context(72, false).unwrap();
+    let domain = 72;
+    let mut child = start(domain, &["-p", "node.lockstep:=true"], false);
+    let ctx = make_context(domain, false).unwrap();
     let p = peer(&ctx);
     let spinner = {
         let mut n = p.node;
@@ -576,12 +646,18 @@ async fn main() {
     let spin = tokio::spawn(async move {
         let _ = s.spin().await;
     });
-    tokio::time::timeout(Duration::from_secs(10), p.cmd.wait_for_subscription(&node))
+    if tokio::time::timeout(Duration::from_secs(10), p.cmd.wait_for_subscription(&node))
         .await
-        .expect("discovery");
-    tokio::time::timeout(Duration::from_secs(10), p.ms.wait_for_publisher(&node))
+        .is_err()
+    {
+        no_discovery(&mut child, domain);
+    }
+    if tokio::time::timeout(Duration::from_secs(10), p.ms.wait_for_publisher(&node))
         .await
-        .expect("discovery");
+        .is_err()
+    {
+        no_discovery(&mut child, domain);
+    }
     let stream = p.ms.async_stream();
     futures::pin_mut!(stream);
     // Prime: repeat until the first state comes.
@@ -608,6 +684,7 @@ async fn main() {
     // SAFETY: kill(2) on our child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let _ = child.wait();
+    let _ = std::fs::remove_file(node_log(domain));
     drop(node);
     let _ = tokio::time::timeout(Duration::from_secs(1), spin).await;
     drop(ctx);

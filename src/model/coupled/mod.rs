@@ -1393,4 +1393,98 @@ mod tests {
         let (_, fits) = feed(4, 6, |k, _| if k == 3 { f64::NAN } else { 1.0 + k as f64 });
         assert!(fits[3..].iter().all(|c| *c == [0.0; ORDER]), "{:?}", fits);
     }
+
+    /// The spectral radius of the Newton iteration's error map,
+    /// I − J⁻¹ J_fd, at the committed state (iterate z̈ = the committed
+    /// z̈): J⁻¹ by `correct` on unit residuals, J_fd the exact Jacobian of
+    /// the residual in z̈ (z = z̃ + β_NΔt² z̈, ż = ż̃ + γΔt z̈) by central
+    /// differences. Returns the radius and φ̇.
+    fn contraction(c: &mut Coupled, command: f64) -> (f64, f64) {
+        let n = c.z.len();
+        let Newmark { gamma, beta } = c.scheme;
+        let dt = c.dt;
+        for i in 0..n {
+            c.zt[i] = c.z[i] + dt * c.zd[i] + (0.5 - beta) * dt * dt * c.zdd[i];
+            c.zdt[i] = c.zd[i] + (1.0 - gamma) * dt * c.zdd[i];
+        }
+        let at = |c: &mut Coupled, zdd: &[f64]| {
+            c.zddn.copy_from_slice(zdd);
+            for i in 0..n {
+                c.zn[i] = c.zt[i] + beta * dt * dt * zdd[i];
+                c.zdn[i] = c.zdt[i] + gamma * dt * zdd[i];
+            }
+            c.residual(Which::New, command).unwrap()
+        };
+        let base = c.zdd.clone();
+        let mut exact = DMatrix::zeros(n, n);
+        for j in 0..n {
+            let h = 1e-4 * base[j].abs().max(1.0);
+            let mut side = |sign: f64| {
+                let mut x = base.clone();
+                x[j] += sign * h;
+                at(c, &x);
+                c.res.clone()
+            };
+            let (plus, minus) = (side(1.0), side(-1.0));
+            for i in 0..n {
+                exact[(i, j)] = (plus[i] - minus[i]) / (2.0 * h);
+            }
+        }
+        let mut inverse = DMatrix::zeros(n, n);
+        for j in 0..n {
+            let hub = at(c, &base);
+            c.res.fill(0.0);
+            c.res[j] = -1.0;
+            c.correct(&hub).unwrap();
+            for i in 0..n {
+                inverse[(i, j)] = c.res[i];
+            }
+        }
+        let map = DMatrix::identity(n, n) - inverse * exact;
+        let radius = map
+            .complex_eigenvalues()
+            .iter()
+            .map(|e| e.norm())
+            .fold(0.0, f64::max);
+        (radius, c.zd[0])
+    }
+
+    /// The Newton matrix against the residual's own Jacobian, on the
+    /// paper's mechanism driven by commands. At rest and unloaded every
+    /// term it leaves out vanishes (velocity terms, geometric stiffness,
+    /// the hub geometry's derivatives, S̃q), so it is the exact Jacobian:
+    /// measured 2e-15, bound 1e-10 (the differences' round-off). Moving,
+    /// the error contracts per iteration by the documented 10⁻³ or
+    /// better; the omissions grow with the motion: measured 8.4e-7 one
+    /// tick into 0.01 N·m from rest (φ̇ 0.008 rad/s), 6.0e-6 after 100
+    /// ticks of it (0.69 rad/s), 3.8e-5 after 300 ticks of the 1.6-Hz
+    /// sine of `examples/ticks ... smooth` (4.1 rad/s), the velocity
+    /// terms' φ̇γΔt relative to the mass.
+    #[test]
+    fn newton_matrix_is_exact_at_rest_and_contracts_moving() {
+        let cfg = ModelConfig::paper_max_stiffness()
+            .edited(|r| {
+                r.formulation = crate::model::config::FormulationKind::Coupled;
+                r.torque.source = crate::model::config::TorqueSource::Command;
+            })
+            .unwrap();
+        let run = |ticks: usize, command: &dyn Fn(usize) -> f64| {
+            let mut c = Coupled::new(&cfg).unwrap();
+            let mut k = 0u64;
+            for tick in 0..ticks {
+                for _ in 0..100 {
+                    k += 1;
+                    c.step(k as f64 * c.dt, command(tick)).unwrap();
+                }
+            }
+            contraction(&mut c, command(ticks))
+        };
+        let (rest, w_rest) = run(3, &|_| 0.0);
+        let (turning, w_turning) = run(300, &|k| 0.05 * (k as f64 * 0.01).sin());
+        eprintln!("contraction {rest:.2e} at rest, {turning:.2e} at {w_turning:.2} rad/s");
+        assert_eq!(w_rest, 0.0, "unloaded, the mechanism stays at rest");
+        assert!(rest < 1e-10, "contraction {rest:e} at rest");
+        assert!(w_turning.abs() > 2.0, "the crank turns: {w_turning} rad/s");
+        assert!(turning < 1e-3, "contraction {turning:e} while turning");
+    }
 }
