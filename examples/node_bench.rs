@@ -18,6 +18,8 @@
 //!    Foxglove live view with one client subscribed to every channel.
 //!    BENCH_NODE_PARAMS="NAME:=VALUE ..." passes more parameters to the
 //!    node (a lighter model shows what the node costs besides its solve).
+//!    BENCH_NODE_FLOOR=1 runs it once more with one KED step per tick
+//!    (the solve all but free) and prints the node's CPU over that floor.
 //!    BENCH_VISUALS_DELTA=N runs it N more times with /tf, the markers and
 //!    the live view off (node.publish_tf false, one picture only),
 //!    alternating with N − 1 more runs with them on, and prints the CPU
@@ -629,6 +631,30 @@ async fn main() {
             "  alternating runs: with {} %, without {} %; median of the paired differences above",
             list(&on_cpu),
             list(&off_cpu)
+        );
+    }
+
+    // BENCH_NODE_FLOOR=1: the same node with one KED step per tick, the
+    // solve all but free: what the node costs besides its solver.
+    if std::env::var_os("BENCH_NODE_FLOOR").is_some() {
+        let text = std::fs::read_to_string(CONFIG).expect("config/hil.yaml");
+        let params = Params::from_yaml(&text, "flexcrank").expect("config/hil.yaml");
+        let dt = format!("dt:={}", 1.0 / params.node.publish_rate);
+        println!(
+            "the node's floor: the same node with one KED step per tick (formulation:=ked {dt})"
+        );
+        let floor = real_time(
+            70,
+            &["-p", "formulation:=ked", "-p", &dt],
+            foxglove,
+            seconds,
+        )
+        .await;
+        println!(
+            "  node CPU over its floor: {:.1} % against {:.1} %, {:+.1} points of one core",
+            node.cpu,
+            floor.cpu,
+            node.cpu - floor.cpu
         );
     }
 
