@@ -108,6 +108,27 @@ fn node_log(domain: u16) -> std::path::PathBuf {
     std::env::temp_dir().join(format!("node_bench-{}-{domain}.log", std::process::id()))
 }
 
+/// Waits (10 s each) until the node of `domain` reads the controller's
+/// commands and writes its states; ends the bench if it does not.
+async fn discover(
+    cmd: &ros2_client::Publisher<Float64>,
+    ms: &ros2_client::Subscription<MechanismState>,
+    node: &ros2_client::Node,
+    child: &mut Child,
+    domain: u16,
+) {
+    let wait = Duration::from_secs(10);
+    if tokio::time::timeout(wait, cmd.wait_for_subscription(node))
+        .await
+        .is_err()
+        || tokio::time::timeout(wait, ms.wait_for_publisher(node))
+            .await
+            .is_err()
+    {
+        no_discovery(child, domain);
+    }
+}
+
 /// Ends the bench when the node did not appear: says whether it exited
 /// (with what it logged) or is still running undiscovered.
 fn no_discovery(child: &mut Child, domain: u16) -> ! {
@@ -268,21 +289,7 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     let spin = tokio::spawn(async move {
         let _ = spinner.spin().await;
     });
-    if tokio::time::timeout(
-        Duration::from_secs(10),
-        p.cmd.wait_for_subscription(&p.node),
-    )
-    .await
-    .is_err()
-    {
-        no_discovery(&mut child, domain);
-    }
-    if tokio::time::timeout(Duration::from_secs(10), p.ms.wait_for_publisher(&p.node))
-        .await
-        .is_err()
-    {
-        no_discovery(&mut child, domain);
-    }
+    discover(&p.cmd, &p.ms, &p.node, &mut child, domain).await;
     // The node listens before it joins DDS: after discovery it serves.
     let fox_count = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
     let fox_task = foxglove.then(|| {
@@ -432,6 +439,12 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
 /// The config every run uses.
 const CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/hil.yaml");
 
+/// The parameters of the config every run uses.
+fn config_params() -> Params {
+    let text = std::fs::read_to_string(CONFIG).expect("config/hil.yaml");
+    Params::from_yaml(&text, "flexcrank").expect("config/hil.yaml")
+}
+
 /// What the bare wake-up loop measured.
 struct Floor {
     /// The median over 1-s periods of each period's p99, µs.
@@ -484,9 +497,7 @@ fn node_cpus() -> Vec<usize> {
             })
             .collect();
     }
-    let text = std::fs::read_to_string(CONFIG).expect("config/hil.yaml");
-    let params = Params::from_yaml(&text, "flexcrank").expect("config/hil.yaml");
-    params
+    config_params()
         .node
         .cpu_affinity
         .iter()
@@ -637,9 +648,7 @@ async fn main() {
     // BENCH_NODE_FLOOR=1: the same node with one KED step per tick, the
     // solve all but free: what the node costs besides its solver.
     if std::env::var_os("BENCH_NODE_FLOOR").is_some() {
-        let text = std::fs::read_to_string(CONFIG).expect("config/hil.yaml");
-        let params = Params::from_yaml(&text, "flexcrank").expect("config/hil.yaml");
-        let dt = format!("dt:={}", 1.0 / params.node.publish_rate);
+        let dt = format!("dt:={}", 1.0 / config_params().node.publish_rate);
         println!(
             "the node's floor: the same node with one KED step per tick (formulation:=ked {dt})"
         );
@@ -672,18 +681,7 @@ async fn main() {
     let spin = tokio::spawn(async move {
         let _ = s.spin().await;
     });
-    if tokio::time::timeout(Duration::from_secs(10), p.cmd.wait_for_subscription(&node))
-        .await
-        .is_err()
-    {
-        no_discovery(&mut child, domain);
-    }
-    if tokio::time::timeout(Duration::from_secs(10), p.ms.wait_for_publisher(&node))
-        .await
-        .is_err()
-    {
-        no_discovery(&mut child, domain);
-    }
+    discover(&p.cmd, &p.ms, &node, &mut child, domain).await;
     let stream = p.ms.async_stream();
     futures::pin_mut!(stream);
     // Prime: repeat until the first state comes.
