@@ -252,16 +252,23 @@ async fn bad_commands_saturation_watchdog_and_trip() {
         m.torque, 0.0,
         "command-only torque is zero under the watchdog"
     );
-    // Recovery.
-    let t = Instant::now();
-    let mut recovered = None;
-    while t.elapsed() < Duration::from_secs(10) && recovered.is_none() {
-        send(0.01, 50).await;
-        recovered = next_where(&diag, Duration::from_millis(100), |d| {
+    // Recovery: commands flow without a gap (a pause as long as the
+    // watchdog's 0.1 s trips it again) until a report says OK.
+    let done = std::sync::atomic::AtomicBool::new(false);
+    let sender = async {
+        while !done.load(std::sync::atomic::Ordering::Relaxed) {
+            send(0.01, 1).await;
+        }
+    };
+    let waiter = async {
+        let r = next_where(&diag, Duration::from_secs(10), |d| {
             d.status[0].level == DiagnosticStatus::OK
         })
         .await;
-    }
+        done.store(true, std::sync::atomic::Ordering::Relaxed);
+        r
+    };
+    let ((), recovered) = tokio::join!(sender, waiter);
     assert!(
         recovered.is_some(),
         "diagnostics back to OK when commands return"
