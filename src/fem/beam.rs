@@ -203,6 +203,18 @@ pub fn vec_to_global(y: &Vec6, c: f64, s: f64) -> Vec6 {
     x
 }
 
+/// The effective matrix c_M M + c_K K of an element (Newmark's
+/// (1 + γΔtα) M + (γΔtβ + β_NΔt²) K for Rayleigh damping).
+pub fn effective(m: &Mat6, k: &Mat6, cm: f64, ck: f64) -> Mat6 {
+    let mut s = [[0.0; 6]; 6];
+    for ((sr, mr), kr) in s.iter_mut().zip(m).zip(k) {
+        for ((sv, mv), kv) in sr.iter_mut().zip(mr).zip(kr) {
+            *sv = cm * mv + ck * kv;
+        }
+    }
+    s
+}
+
 /// A x for an element-frame matrix whose axial and bending DOFs do not
 /// couple (as [`local_stiffness`] and [`local_mass`]): 20 multiplications.
 pub fn mul_decoupled(a: &Mat6, x: &Vec6) -> Vec6 {

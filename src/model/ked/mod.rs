@@ -15,6 +15,8 @@
 //!
 //! The deflections do not feed back on the rigid motion.
 
+mod link;
+mod products;
 pub mod step;
 
 use super::config::ModelConfig;
