@@ -21,7 +21,7 @@ use super::inputs::{joint_commands, torque_commands, CommandPath, CommandPoll};
 use super::msgs::*;
 use super::outputs::Outputs;
 use super::pacer::{hold_cpu_latency, pin_to, AffinityError, LatencyError};
-use super::params::Params;
+use super::params::{NodeConfig, Params};
 use super::recorder::{wall_ns, RecordSettings, Recorder};
 use super::services::{ask, serve};
 use super::ticker::{self, Commands, Control, Diag, Output, TickerIo};
@@ -171,34 +171,181 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         foxglove,
     } = settings;
     let nc = params.node.clone();
-    let model = &params.model;
-    let depth = nc.depth();
-    // The live view before DDS: an address that cannot be served fails
-    // before any DDS traffic.
+
+    // Set-up. The live view before DDS: an address that cannot be served
+    // fails before any DDS traffic.
     let (view, feed) = match foxglove {
         None => (None, None),
         Some(addr) => {
-            let view_settings = ViewSettings {
-                addr,
-                visual_rate: nc.visual_rate,
-                deflection_scale: nc.deflection_scale,
-                config_yaml: params.to_yaml(),
-            };
-            let (v, f) = LiveView::start(view_settings, model, sim.node_info()).await?;
-            if !v.addr().ip().is_loopback() {
-                log::warn!(
-                    "the Foxglove live view on {} is open to other machines",
-                    v.addr()
-                );
-            }
-            log::info!(
-                "Foxglove live view on {} (Foxglove: Open connection, Foxglove WebSocket)",
-                v.url()
-            );
+            let (v, f) = start_live_view(addr, &params, &sim).await?;
             (Some(v), Some(f))
         }
     };
     let context = make_context(domain_id, localhost_only)?;
+    let mut node = create_node(&context, &params, &names)?;
+    let spinner = create("spinner", node.spinner())?;
+    let spin_task = tokio::spawn(spinner.spin());
+    let ends = Endpoints::create(&mut node, &names, &nc)?;
+    log_start(&params, &names, domain_id, localhost_only, &sim, &ends);
+    let (recorder, bag_thread) = match &record {
+        None => (None, None),
+        Some(r) => {
+            let (rec, h) = start_recorder(r, &ends.resolved, &params)?;
+            (Some(rec), Some(h))
+        }
+    };
+    // The URDF, once: transient local keeps it for late joiners.
+    let description = robot_description(&params, &names);
+    if let Some(r) = &recorder {
+        let now = wall_ns();
+        r.record(Topic::RobotDescription.index(), now, now, &description);
+    }
+    if let Err(e) = ends.description.publish(description) {
+        log::warn!("cannot publish the robot description: {e:?}");
+    }
+
+    // The tasks and the tick thread.
+    let inputs = command_inputs(&nc, ends.torque_command, ends.joint_commands, recorder.clone());
+    let (ctl_tx, ctl_rx) = std::sync::mpsc::channel::<Control>();
+    let (out_tx, out_rx) = tokio::sync::mpsc::channel::<Output>(256);
+    let io = TickerIo {
+        commands: Arc::clone(&inputs.commands),
+        poll: inputs.poll,
+        lockstep: inputs.lockstep,
+        control: ctl_rx,
+        output: out_tx,
+    };
+    let cx = StateContext {
+        dof_names: sim.dof_names().to_vec(),
+        nodes: sim.node_info().to_vec(),
+        source: params.model.torque.source,
+    };
+    let visuals = Visuals::new(&params, sim.node_info());
+    let ticker_nc = nc.clone();
+    let ticker = create(
+        "tick thread",
+        std::thread::Builder::new()
+            .name("flexcrank-tick".into())
+            .spawn(move || ticker::run(sim, ticker_nc, io)),
+    )?;
+    let last = Arc::new(Mutex::new(None::<Diag>));
+    let outputs = Outputs {
+        joint_states: ends.joint_states,
+        mechanism_state: ends.mechanism_state,
+        clock: ends.clock,
+        tf: ends.tf,
+        markers: ends.markers,
+        diagnostics: ends.diagnostics,
+        visuals,
+        feed,
+        recorder: recorder.clone(),
+        context: cx,
+        commands: Arc::clone(&inputs.commands),
+        hardware_id: names.fqn(),
+        source: params.model.torque.source,
+        last: Arc::clone(&last),
+    };
+    let pub_task = outputs.run(out_rx);
+    let services = control_services(ends.reset, ends.pause, &ctl_tx);
+
+    // The loop: until a signal, or a task that ends.
+    let work = async {
+        tokio::select! {
+            _ = inputs.tasks => {},
+            _ = pub_task => {},
+            _ = services => {},
+            _ = status_lines(last) => {},
+        }
+    };
+    tokio::select! {
+        _ = work => log::error!("a node task ended unexpectedly; stopping"),
+        s = shutdown_signal() => log::info!("{s}: shutting down"),
+    }
+
+    shut_down(Teardown {
+        description: ends.description,
+        control: ctl_tx,
+        ticker,
+        recorder,
+        bag_thread,
+        view,
+        node,
+        spin_task,
+        context,
+    })
+    .await;
+    Ok(())
+}
+
+/// What the node takes down at the end, in the order it goes.
+struct Teardown {
+    description: ros2_client::Publisher<StringMsg>,
+    control: std::sync::mpsc::Sender<Control>,
+    ticker: std::thread::JoinHandle<()>,
+    recorder: Option<Recorder>,
+    bag_thread: Option<std::thread::JoinHandle<()>>,
+    view: Option<LiveView>,
+    node: ros2_client::Node,
+    spin_task: tokio::task::JoinHandle<Result<(), ros2_client::CreateError>>,
+    context: Context,
+}
+
+/// Shutdown: stop the tick loop, then drop the DDS endpoints (they live in
+/// the tasks, dropped before this, but for the URDF's), finish the bag,
+/// stop the live view, then the node, the spinner, the context (in that
+/// order, or RustDDS logs errors).
+async fn shut_down(t: Teardown) {
+    drop(t.description);
+    let _ = t.control.send(Control::Shutdown);
+    let ticker = t.ticker;
+    let _ = tokio::task::spawn_blocking(move || ticker.join()).await;
+    // The tasks (and their recorder handles) are gone: the last sender
+    // drops here and the bag thread finishes the file.
+    drop(t.recorder);
+    if let Some(h) = t.bag_thread {
+        let _ = tokio::task::spawn_blocking(move || h.join()).await;
+    }
+    if let Some(v) = t.view {
+        v.stop(Duration::from_millis(500)).await;
+    }
+    drop(t.node);
+    let _ = tokio::time::timeout(Duration::from_millis(500), t.spin_task).await;
+    drop(t.context);
+}
+
+/// Serves the Foxglove live view on `addr`.
+async fn start_live_view(
+    addr: std::net::SocketAddr,
+    params: &Params,
+    sim: &Simulator,
+) -> Result<(LiveView, crate::foxglove::Feed), NodeError> {
+    let nc = &params.node;
+    let view_settings = ViewSettings {
+        addr,
+        visual_rate: nc.visual_rate,
+        deflection_scale: nc.deflection_scale,
+        config_yaml: params.to_yaml(),
+    };
+    let (v, f) = LiveView::start(view_settings, &params.model, sim.node_info()).await?;
+    if !v.addr().ip().is_loopback() {
+        log::warn!(
+            "the Foxglove live view on {} is open to other machines",
+            v.addr()
+        );
+    }
+    log::info!(
+        "Foxglove live view on {} (Foxglove: Open connection, Foxglove WebSocket)",
+        v.url()
+    );
+    Ok((v, f))
+}
+
+/// The ROS node, every config key declared as a read-only parameter.
+fn create_node(
+    context: &Context,
+    params: &Params,
+    names: &Names,
+) -> Result<ros2_client::Node, NodeError> {
     // Declaration goes through the validator too: accept until the node exists.
     let running = Arc::new(AtomicBool::new(false));
     let running_v = Arc::clone(&running);
@@ -222,56 +369,21 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
             name: names.fqn(),
             source,
         })?;
-    let mut node = create("node", context.new_node(node_name, options))?;
+    let node = create("node", context.new_node(node_name, options))?;
     running.store(true, Ordering::SeqCst);
-    let spinner = create("spinner", node.spinner())?;
-    let spin_task = tokio::spawn(spinner.spin());
+    Ok(node)
+}
 
-    // Every topic of the table, resolved and created with its QoS.
-    let resolved: HashMap<Topic, String> = TOPICS
-        .iter()
-        .map(|s| (s.topic, s.resolve(&names)))
-        .collect();
-    let mut topics = HashMap::new();
-    for spec in &TOPICS {
-        let full = &resolved[&spec.topic];
-        let t = create(
-            &format!("topic {full}"),
-            node.create_topic(&name(full)?, spec.message_type(), &spec.qos(depth)),
-        )?;
-        topics.insert(spec.topic, t);
-    }
-    let sub_cmd = create(
-        "subscription torque_command",
-        node.create_subscription::<Float64>(&topics[&Topic::TorqueCommand], None),
-    )?;
-    let sub_joint = create(
-        "subscription joint_commands",
-        node.create_subscription::<JointState>(&topics[&Topic::JointCommands], None),
-    )?;
-    let ends = Endpoints {
-        topics: &topics,
-        resolved: &resolved,
-    };
-    let pub_js = ends.publisher::<JointState>(&mut node, Topic::JointStates)?;
-    let pub_ms = ends.publisher::<MechanismState>(&mut node, Topic::MechanismState)?;
-    let pub_clock = if nc.publish_clock {
-        Some(ends.publisher::<Clock>(&mut node, Topic::Clock)?)
-    } else {
-        None
-    };
-    let pub_diag = ends.publisher::<DiagnosticArray>(&mut node, Topic::Diagnostics)?;
-    let pub_desc = ends.publisher::<StringMsg>(&mut node, Topic::RobotDescription)?;
-    let pub_tf = if nc.publish_tf {
-        Some(ends.publisher::<TFMessage>(&mut node, Topic::Tf)?)
-    } else {
-        None
-    };
-    let pub_markers = ends.publisher::<MarkerArray>(&mut node, Topic::Markers)?;
-    let (reset_name, pause_name) = (names.resolve("~/reset"), names.resolve("~/pause"));
-    let srv_reset = server::<TriggerRequest, TriggerResponse>(&mut node, &reset_name, "Trigger")?;
-    let srv_pause = server::<SetBoolRequest, SetBoolResponse>(&mut node, &pause_name, "SetBool")?;
-
+/// The start-up lines: the model, the timing, the endpoints.
+fn log_start(
+    params: &Params,
+    names: &Names,
+    domain_id: u16,
+    localhost_only: bool,
+    sim: &Simulator,
+    ends: &Endpoints,
+) {
+    let (model, nc) = (&params.model, &params.node);
     log::info!(
         "flexcrank node {} on ROS_DOMAIN_ID {}{}: mesh {}+{} elements ({} DOFs), dt {:e} s, {} Hz ticks \
          ({} steps), real-time factor {}{}, torque source {}, max_torque {} N·m, command_timeout {} s, max_speed {} rad/s",
@@ -293,48 +405,54 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     );
     log::info!(
         "subscribes {}; publishes {}, keep-last {}; services {} (std_srvs/Trigger), {} (std_srvs/SetBool)",
-        describe(&resolved, &nc, Direction::In),
-        describe(&resolved, &nc, Direction::Out),
-        depth,
-        reset_name,
-        pause_name
+        describe(&ends.resolved, nc, Direction::In),
+        describe(&ends.resolved, nc, Direction::Out),
+        nc.depth(),
+        ends.reset_name,
+        ends.pause_name
     );
+}
 
-    // The recorder: every topic of the table, in table order.
-    let (recorder, bag_thread) = match &record {
-        None => (None, None),
-        Some(r) => {
-            let bag_topics = TOPICS
-                .iter()
-                .map(|s| s.bag_topic(&resolved[&s.topic], depth))
-                .collect();
-            let (rec, h) = Recorder::start(r, bag_topics, &params.to_yaml())?;
-            log::info!("recording to {}", r.dir.display());
-            (Some(rec), Some(h))
-        }
-    };
+/// The recorder: every topic of the table, in table order.
+fn start_recorder(
+    settings: &RecordSettings,
+    resolved: &HashMap<Topic, String>,
+    params: &Params,
+) -> Result<(Recorder, std::thread::JoinHandle<()>), NodeError> {
+    let depth = params.node.depth();
+    let bag_topics = TOPICS
+        .iter()
+        .map(|s| s.bag_topic(&resolved[&s.topic], depth))
+        .collect();
+    let started = Recorder::start(settings, bag_topics, &params.to_yaml())?;
+    log::info!("recording to {}", settings.dir.display());
+    Ok(started)
+}
 
-    // The URDF, once: transient local keeps it for late joiners.
-    let description = robot_description(&params, &names);
-    if let Some(r) = &recorder {
-        let now = wall_ns();
-        r.record(Topic::RobotDescription.index(), now, now, &description);
-    }
-    if let Err(e) = pub_desc.publish(description) {
-        log::warn!("cannot publish the robot description: {e:?}");
-    }
-    let visuals = Visuals::new(&params, sim.node_info());
+/// Where the commands go: the counters both topics feed, and how they
+/// reach the tick thread.
+struct CommandInputs {
+    commands: Arc<Commands>,
+    /// In real time, the tick thread's own take of the subscriptions.
+    poll: Option<ticker::Poll>,
+    /// In lockstep, one command per tick.
+    lockstep: std::sync::mpsc::Receiver<f64>,
+    /// In lockstep, the tasks that take the commands as they come (in
+    /// real time, never ready).
+    tasks: futures::future::BoxFuture<'static, ()>,
+}
 
-    let cx = StateContext {
-        dof_names: sim.dof_names().to_vec(),
-        nodes: sim.node_info().to_vec(),
-        source: model.torque.source,
-    };
-    // Commands in: torque_command and joint_commands feed one path. In
-    // lockstep each command is a tick, which the tick thread waits for:
-    // tasks take them as they come. In real time the tick thread takes
-    // them itself at each tick (`CommandPoll`), which wakes no other
-    // thread per command.
+/// Commands in: torque_command and joint_commands feed one path. In
+/// lockstep each command is a tick, which the tick thread waits for:
+/// tasks take them as they come. In real time the tick thread takes them
+/// itself at each tick (`CommandPoll`), which wakes no other thread per
+/// command.
+fn command_inputs(
+    nc: &NodeConfig,
+    torque_command: ros2_client::Subscription<Float64>,
+    joint_commands_sub: ros2_client::Subscription<JointState>,
+    recorder: Option<Recorder>,
+) -> CommandInputs {
     let commands = Arc::new(Commands::default());
     let (lock_tx, lock_rx) = std::sync::mpsc::sync_channel::<f64>(1024);
     let path = Arc::new(CommandPath {
@@ -343,153 +461,84 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         max_torque: nc.max_torque,
         last_warn: Mutex::new(None),
     });
-    let (tasks, poll) = if nc.lockstep {
-        let cmd_task = torque_commands(sub_cmd, Arc::clone(&path), recorder.clone());
-        let joint_task = joint_commands(sub_joint, path, recorder.clone());
-        (Some((cmd_task, joint_task)), None)
-    } else {
-        let mut poll = CommandPoll::new(sub_cmd, sub_joint, path, recorder.clone());
-        let poll: Box<dyn FnMut() + Send> = Box::new(move || poll.poll());
-        (None, Some(poll))
-    };
-    let command_tasks = async move {
-        match tasks {
-            Some((a, b)) => {
-                tokio::select! {
-                    _ = a => {},
-                    _ = b => {},
-                }
+    let (tasks, poll): (futures::future::BoxFuture<'static, ()>, _) = if nc.lockstep {
+        let a = torque_commands(torque_command, Arc::clone(&path), recorder.clone());
+        let b = joint_commands(joint_commands_sub, path, recorder);
+        let both = async move {
+            tokio::select! {
+                _ = a => {},
+                _ = b => {},
             }
-            None => std::future::pending().await,
-        }
+        };
+        (Box::pin(both), None)
+    } else {
+        let mut poll = CommandPoll::new(torque_command, joint_commands_sub, path, recorder);
+        let poll: ticker::Poll = Box::new(move || poll.poll());
+        (Box::pin(std::future::pending()), Some(poll))
     };
-
-    // The tick loop.
-    let (ctl_tx, ctl_rx) = std::sync::mpsc::channel::<Control>();
-    let (out_tx, out_rx) = tokio::sync::mpsc::channel::<Output>(256);
-    let io = TickerIo {
-        commands: Arc::clone(&commands),
+    CommandInputs {
+        commands,
         poll,
         lockstep: lock_rx,
-        control: ctl_rx,
-        output: out_tx,
-    };
-    let ticker_nc = nc.clone();
-    let ticker = create(
-        "tick thread",
-        std::thread::Builder::new()
-            .name("flexcrank-tick".into())
-            .spawn(move || ticker::run(sim, ticker_nc, io)),
-    )?;
+        tasks,
+    }
+}
 
-    // States out.
-    let last = Arc::new(Mutex::new(None::<Diag>));
-    let outputs = Outputs {
-        joint_states: pub_js,
-        mechanism_state: pub_ms,
-        clock: pub_clock,
-        tf: pub_tf,
-        markers: pub_markers,
-        diagnostics: pub_diag,
-        visuals,
-        feed,
-        recorder: recorder.clone(),
-        context: cx,
-        commands: Arc::clone(&commands),
-        hardware_id: names.fqn(),
-        source: model.torque.source,
-        last: Arc::clone(&last),
+/// `~/reset` and `~/pause`, answered by the tick loop.
+async fn control_services(
+    reset: ros2_client::Server<TriggerRequest, TriggerResponse>,
+    pause: ros2_client::Server<SetBoolRequest, SetBoolResponse>,
+    ctl_tx: &std::sync::mpsc::Sender<Control>,
+) {
+    let answer = |r: Result<(), String>, ok: &str| match r {
+        Ok(()) => TriggerResponse {
+            success: true,
+            message: ok.into(),
+        },
+        Err(e) => TriggerResponse {
+            success: false,
+            message: e,
+        },
     };
-    let pub_task = outputs.run(out_rx);
-
-    // Services.
     let ctl_reset = ctl_tx.clone();
-    let reset_task = serve(srv_reset, move |_req: TriggerRequest| {
+    let reset_task = serve(reset, move |_req: TriggerRequest| {
         let tx = ctl_reset.clone();
-        async move {
-            match ask(&tx, Control::Reset).await {
-                Ok(()) => TriggerResponse {
-                    success: true,
-                    message: "reset to the initial state".into(),
-                },
-                Err(e) => TriggerResponse {
-                    success: false,
-                    message: e,
-                },
-            }
-        }
+        async move { answer(ask(&tx, Control::Reset).await, "reset to the initial state") }
     });
     let ctl_pause = ctl_tx.clone();
-    let pause_task = serve(srv_pause, move |req: SetBoolRequest| {
+    let pause_task = serve(pause, move |req: SetBoolRequest| {
         let tx = ctl_pause.clone();
         async move {
             let on = req.data;
-            match ask(&tx, |r| Control::Pause(on, r)).await {
-                Ok(()) => TriggerResponse {
-                    success: true,
-                    message: if on { "paused" } else { "running" }.into(),
-                },
-                Err(e) => TriggerResponse {
-                    success: false,
-                    message: e,
-                },
-            }
+            let r = ask(&tx, |r| Control::Pause(on, r)).await;
+            answer(r, if on { "paused" } else { "running" })
         }
     });
-
-    // A status line every 5 s.
-    let status_task = async move {
-        let mut every = tokio::time::interval(Duration::from_secs(5));
-        every.tick().await;
-        loop {
-            every.tick().await;
-            let d = last.lock().ok().and_then(|l| l.clone());
-            if let Some(d) = d {
-                log::info!(
-                    "t = {:.3} s, real-time factor {:.3}, crank speed {:.2} rad/s, midspan deflection {:.3} µm, {:?}{}",
-                    d.sim_time,
-                    if d.wall > 0.0 { d.sim / d.wall } else { 0.0 },
-                    d.omega,
-                    d.mid_defl * 1e6,
-                    d.status,
-                    if d.watchdog { ", watchdog: no commands" } else { "" }
-                );
-            }
-        }
-    };
-
-    let work = async {
-        tokio::select! {
-            _ = command_tasks => {},
-            _ = pub_task => {},
-            _ = reset_task => {},
-            _ = pause_task => {},
-            _ = status_task => {},
-        }
-    };
     tokio::select! {
-        _ = work => log::error!("a node task ended unexpectedly; stopping"),
-        s = shutdown_signal() => log::info!("{s}: shutting down"),
+        _ = reset_task => {},
+        _ = pause_task => {},
     }
-    // Stop the tick loop, then drop the DDS endpoints (they live in the
-    // tasks, dropped with `work`, but for the URDF's), the node, the
-    // spinner, the context.
-    drop(pub_desc);
-    let _ = ctl_tx.send(Control::Shutdown);
-    let _ = tokio::task::spawn_blocking(move || ticker.join()).await;
-    // The tasks (and their recorder handles) are gone: the last sender
-    // drops here and the bag thread finishes the file.
-    drop(recorder);
-    if let Some(h) = bag_thread {
-        let _ = tokio::task::spawn_blocking(move || h.join()).await;
+}
+
+/// A status line every 5 s, from the last diagnostics report.
+async fn status_lines(last: Arc<Mutex<Option<Diag>>>) {
+    let mut every = tokio::time::interval(Duration::from_secs(5));
+    every.tick().await;
+    loop {
+        every.tick().await;
+        let d = last.lock().ok().and_then(|l| l.clone());
+        if let Some(d) = d {
+            log::info!(
+                "t = {:.3} s, real-time factor {:.3}, crank speed {:.2} rad/s, midspan deflection {:.3} µm, {:?}{}",
+                d.sim_time,
+                if d.wall > 0.0 { d.sim / d.wall } else { 0.0 },
+                d.omega,
+                d.mid_defl * 1e6,
+                d.status,
+                if d.watchdog { ", watchdog: no commands" } else { "" }
+            );
+        }
     }
-    if let Some(v) = view {
-        v.stop(Duration::from_millis(500)).await;
-    }
-    drop(node);
-    let _ = tokio::time::timeout(Duration::from_millis(500), spin_task).await;
-    drop(context);
-    Ok(())
 }
 
 /// A std_srvs service server named `full` (reliable, depth 10, as rclcpp's
@@ -514,13 +563,94 @@ where
     create(&format!("service {full}"), r)
 }
 
+/// Every DDS endpoint of the node, created from the topic table.
+struct Endpoints {
+    resolved: HashMap<Topic, String>,
+    torque_command: ros2_client::Subscription<Float64>,
+    joint_commands: ros2_client::Subscription<JointState>,
+    joint_states: ros2_client::Publisher<JointState>,
+    mechanism_state: ros2_client::Publisher<MechanismState>,
+    clock: Option<ros2_client::Publisher<Clock>>,
+    diagnostics: ros2_client::Publisher<DiagnosticArray>,
+    description: ros2_client::Publisher<StringMsg>,
+    tf: Option<ros2_client::Publisher<TFMessage>>,
+    markers: ros2_client::Publisher<MarkerArray>,
+    reset: ros2_client::Server<TriggerRequest, TriggerResponse>,
+    pause: ros2_client::Server<SetBoolRequest, SetBoolResponse>,
+    reset_name: String,
+    pause_name: String,
+}
+
+impl Endpoints {
+    /// Every topic of the table, resolved and created with its QoS, and
+    /// the endpoints on them.
+    fn create(
+        node: &mut ros2_client::Node,
+        names: &Names,
+        nc: &NodeConfig,
+    ) -> Result<Self, NodeError> {
+        let depth = nc.depth();
+        let resolved: HashMap<Topic, String> =
+            TOPICS.iter().map(|s| (s.topic, s.resolve(names))).collect();
+        let mut topics = HashMap::new();
+        for spec in &TOPICS {
+            let full = &resolved[&spec.topic];
+            let t = create(
+                &format!("topic {full}"),
+                node.create_topic(&name(full)?, spec.message_type(), &spec.qos(depth)),
+            )?;
+            topics.insert(spec.topic, t);
+        }
+        let table = Table {
+            topics: &topics,
+            resolved: &resolved,
+        };
+        let torque_command = table.subscription::<Float64>(node, Topic::TorqueCommand)?;
+        let joint_commands = table.subscription::<JointState>(node, Topic::JointCommands)?;
+        let joint_states = table.publisher(node, Topic::JointStates)?;
+        let mechanism_state = table.publisher(node, Topic::MechanismState)?;
+        let clock = if nc.publish_clock {
+            Some(table.publisher(node, Topic::Clock)?)
+        } else {
+            None
+        };
+        let diagnostics = table.publisher(node, Topic::Diagnostics)?;
+        let description = table.publisher(node, Topic::RobotDescription)?;
+        let tf = if nc.publish_tf {
+            Some(table.publisher(node, Topic::Tf)?)
+        } else {
+            None
+        };
+        let markers = table.publisher(node, Topic::Markers)?;
+        let (reset_name, pause_name) = (names.resolve("~/reset"), names.resolve("~/pause"));
+        let reset = server::<TriggerRequest, TriggerResponse>(node, &reset_name, "Trigger")?;
+        let pause = server::<SetBoolRequest, SetBoolResponse>(node, &pause_name, "SetBool")?;
+        Ok(Endpoints {
+            resolved,
+            torque_command,
+            joint_commands,
+            joint_states,
+            mechanism_state,
+            clock,
+            diagnostics,
+            description,
+            tf,
+            markers,
+            reset,
+            pause,
+            reset_name,
+            pause_name,
+        })
+    }
+}
+
 /// The created topics with their resolved names.
-struct Endpoints<'a> {
+struct Table<'a> {
     topics: &'a HashMap<Topic, ros2_client::dds::rustdds::Topic>,
     resolved: &'a HashMap<Topic, String>,
 }
 
-impl Endpoints<'_> {
+impl Table<'_> {
     fn publisher<M: serde::Serialize>(
         &self,
         node: &mut ros2_client::Node,
@@ -528,6 +658,15 @@ impl Endpoints<'_> {
     ) -> Result<ros2_client::Publisher<M>, NodeError> {
         let what = format!("publisher {}", self.resolved[&t]);
         create(&what, node.create_publisher(&self.topics[&t], None))
+    }
+
+    fn subscription<M: 'static + serde::de::DeserializeOwned>(
+        &self,
+        node: &mut ros2_client::Node,
+        t: Topic,
+    ) -> Result<ros2_client::Subscription<M>, NodeError> {
+        let what = format!("subscription {}", self.resolved[&t]);
+        create(&what, node.create_subscription(&self.topics[&t], None))
     }
 }
 

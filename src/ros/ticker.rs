@@ -155,178 +155,269 @@ pub struct TickerIo {
 
 /// Runs the tick loop on `sim` until [`Control::Shutdown`] or until the
 /// output channel closes.
-pub fn run(mut sim: Simulator, nc: NodeConfig, mut io: TickerIo) {
-    let period = 1.0 / nc.publish_rate;
-    let uses_command = sim.config().torque.source.uses_command();
-    let mut drive = Drive::default();
-    let mut watchdog = false;
-    let limit = sim.config().deflection_limit();
-    let mut warned_deflection = false;
-    let realtime = nc.real_time_factor > 0.0 && !nc.lockstep;
-    let pacer = realtime.then(|| {
-        Pacer::new(
-            Duration::from_secs_f64(period / nc.real_time_factor),
-            Duration::from_secs_f64(nc.busy_wait_us * 1e-6),
-        )
-    });
-    let mut fifo = realtime
-        && match raise_priority() {
-            Ok(()) => {
-                log::info!("tick thread runs at SCHED_FIFO priority 50");
-                true
+pub fn run(sim: Simulator, nc: NodeConfig, io: TickerIo) {
+    let mut t = Ticker::new(sim, nc, io);
+    // Each turn: the control requests, the wait for the tick, the tick
+    // itself, and a report once a second. Any of them returns false when
+    // the loop is to stop.
+    loop {
+        if !t.realtime && !t.serve() {
+            return;
+        }
+        let Some(wake) = t.wait() else { return };
+        if wake.tick_due {
+            t.period.lateness_us.push(wake.late_ns as f64 * 1e-3);
+            if t.drive.status == Status::Running && !t.tick() {
+                return;
             }
-            Err(r) => {
-                log::info!("tick thread at normal priority (SCHED_FIFO not permitted: error {r})");
-                false
-            }
-        };
-    let mut k: u64 = 0;
-    let capacity = (nc.publish_rate * nc.real_time_factor.max(1.0) * 2.0) as usize + 16;
-    let mut period = Period::new(capacity);
-    let mut overruns = 0u64;
-    let mut dropped = 0u64;
-    let blocking = nc.lockstep || nc.real_time_factor == 0.0;
+        }
+        if !t.report() {
+            return;
+        }
+    }
+}
 
-    let send = |out: Output, dropped: &mut u64| -> bool {
-        if blocking {
-            io.output.blocking_send(out).is_ok()
+/// The tick loop's state: the simulator, its pacing, and what it counts.
+struct Ticker {
+    sim: Simulator,
+    nc: NodeConfig,
+    io: TickerIo,
+    drive: Drive,
+    /// Paced against the wall clock (not lockstep, not as fast as possible).
+    realtime: bool,
+    pacer: Option<Pacer>,
+    /// The tick thread runs at SCHED_FIFO (raised for the solve and the
+    /// sleep, lowered while it takes from channels).
+    fifo: bool,
+    /// Whether the torque source reads the commands (the watchdog's concern).
+    uses_command: bool,
+    /// Output sends wait for room (lockstep, as fast as possible) instead
+    /// of dropping.
+    blocking: bool,
+    /// The small-strain bound on the rod's midspan deflection, m.
+    limit: f64,
+    warned_deflection: bool,
+    watchdog: bool,
+    /// Ticks due so far (real time).
+    k: u64,
+    period: Period,
+    overruns: u64,
+    dropped: u64,
+}
+
+/// How a wait for the tick ended.
+struct Wake {
+    /// A tick is to run (in lockstep, false when the wait only timed out,
+    /// which gives diagnostics a chance to go out).
+    tick_due: bool,
+    /// How late the tick started against its deadline, ns.
+    late_ns: i128,
+}
+
+impl Ticker {
+    /// Set-up: pacing, priority and the statistics' room.
+    fn new(sim: Simulator, nc: NodeConfig, io: TickerIo) -> Self {
+        let period = 1.0 / nc.publish_rate;
+        let realtime = nc.real_time_factor > 0.0 && !nc.lockstep;
+        let pacer = realtime.then(|| {
+            Pacer::new(
+                Duration::from_secs_f64(period / nc.real_time_factor),
+                Duration::from_secs_f64(nc.busy_wait_us * 1e-6),
+            )
+        });
+        let fifo = realtime
+            && match raise_priority() {
+                Ok(()) => {
+                    log::info!("tick thread runs at SCHED_FIFO priority 50");
+                    true
+                }
+                Err(r) => {
+                    log::info!(
+                        "tick thread at normal priority (SCHED_FIFO not permitted: error {r})"
+                    );
+                    false
+                }
+            };
+        let capacity = (nc.publish_rate * nc.real_time_factor.max(1.0) * 2.0) as usize + 16;
+        Ticker {
+            uses_command: sim.config().torque.source.uses_command(),
+            limit: sim.config().deflection_limit(),
+            blocking: nc.lockstep || nc.real_time_factor == 0.0,
+            sim,
+            nc,
+            io,
+            drive: Drive::default(),
+            realtime,
+            pacer,
+            fifo,
+            warned_deflection: false,
+            watchdog: false,
+            k: 0,
+            period: Period::new(capacity),
+            overruns: 0,
+            dropped: 0,
+        }
+    }
+
+    /// The control requests waiting: false when the loop is to stop.
+    fn serve(&mut self) -> bool {
+        let io = &mut self.io;
+        self.drive
+            .serve(&io.control, &mut io.poll, &io.commands, &mut self.sim)
+    }
+
+    /// Hands `out` to the DDS side: false when no one is left to take it.
+    /// In real time a full channel drops it (counted): the tick never waits.
+    fn send(&mut self, out: Output) -> bool {
+        if self.blocking {
+            self.io.output.blocking_send(out).is_ok()
         } else {
-            match io.output.try_send(out) {
+            match self.io.output.try_send(out) {
                 Ok(()) => true,
                 Err(tokio::sync::mpsc::error::TrySendError::Full(_)) => {
-                    *dropped += 1;
+                    self.dropped += 1;
                     true
                 }
                 Err(_) => false,
             }
         }
-    };
+    }
 
-    loop {
-        // Control requests first, at the tick boundary (in real time after
-        // the wait, at normal priority, below).
-        if !realtime && !drive.serve(&io.control, &mut io.poll, &io.commands, &mut sim) {
-            return;
-        }
-
-        // Wait for the tick: a deadline, a lockstep command, or nothing.
-        let mut late_ns = 0i128;
-        // In lockstep a timeout only gives diagnostics a chance to go out.
-        let mut tick_due = true;
-        if nc.lockstep {
-            match io.lockstep.recv_timeout(Duration::from_millis(20)) {
+    /// Waits for the tick: a deadline, a lockstep command, or nothing (as
+    /// fast as possible), and takes the command of the tick. `None` when
+    /// the loop is to stop.
+    fn wait(&mut self) -> Option<Wake> {
+        if self.nc.lockstep {
+            return match self.io.lockstep.recv_timeout(Duration::from_millis(20)) {
                 Ok(c) => {
-                    drive.command = c;
-                    drive.last_command_time = Some(sim.state().time);
+                    self.drive.command = c;
+                    self.drive.last_command_time = Some(self.sim.state().time);
+                    Some(Wake {
+                        tick_due: true,
+                        late_ns: 0,
+                    })
                 }
-                Err(RecvTimeoutError::Timeout) => tick_due = false,
-                Err(RecvTimeoutError::Disconnected) => return,
-            }
-        } else {
-            k += 1;
-            if let Some(p) = &pacer {
-                late_ns = p.wait(k);
-                if late_ns > p.period_ns() {
-                    overruns += 1;
-                }
-            }
-            // Woken at SCHED_FIFO; what follows takes from channels that
-            // the node's normal threads fill, so at normal priority
-            // (pacer::lower_priority says why).
-            if fifo {
-                let _ = lower_priority();
-            }
-            if realtime && !drive.serve(&io.control, &mut io.poll, &io.commands, &mut sim) {
-                return;
-            }
-            if let Some(poll) = &mut io.poll {
-                poll();
-            }
-            if let Some(c) = io.commands.take() {
-                drive.command = c;
-                drive.last_command_time = Some(sim.state().time);
-            }
-            if fifo {
-                if let Err(r) = raise_priority() {
-                    fifo = false;
-                    log::warn!(
-                        "tick thread left at normal priority (SCHED_FIFO refused again: error {r})"
-                    );
-                }
-            }
-        }
-        if tick_due {
-            period.lateness_us.push(late_ns as f64 * 1e-3);
-        }
-
-        if tick_due && drive.status == Status::Running {
-            // Watchdog on simulated time.
-            let now = sim.state().time;
-            watchdog = uses_command
-                && drive
-                    .last_command_time
-                    .is_none_or(|t| now - t > nc.command_timeout);
-            let applied = if watchdog { 0.0 } else { drive.command };
-            let t0 = Instant::now();
-            let mut fault = None;
-            if let Err(e) = sim.advance(nc.steps_per_tick(), applied) {
-                fault = Some(format!("solver error: {}", crate::error_chain(&e)));
-            }
-            let dt_solve = t0.elapsed().as_secs_f64() * 1e6;
-            period.solve_sum += dt_solve;
-            period.solve_max = period.solve_max.max(dt_solve);
-            let omega = sim.state().omega;
-            let defl = sim.state().mid_defl.abs();
-            if defl > limit {
-                period.large_deflection = true;
-                if !warned_deflection {
-                    warned_deflection = true;
-                    log::warn!(
-                        "rod midspan deflection {:.3} mm at t = {:.6} s exceeds {:.3} mm (1 % of the rod), the small-strain range of the model",
-                        defl * 1e3,
-                        sim.state().time,
-                        limit * 1e3
-                    );
-                }
-            }
-            if fault.is_none() && omega.abs() > nc.max_speed {
-                fault = Some(format!(
-                    "overspeed: |crank speed| {:.1} rad/s > max_speed {} rad/s",
-                    omega.abs(),
-                    nc.max_speed
-                ));
-            }
-            if let Some(f) = fault {
-                log::error!(
-                    "simulation tripped at t = {:.6} s: {f}; call ~/reset",
-                    sim.state().time
-                );
-                drive.status = Status::Tripped;
-                drive.message = f;
-            }
-            period.ticks += 1;
-            let snap = Snapshot {
-                state: sim.state().clone(),
-                status: drive.status,
-                message: drive.message.clone(),
-                produced: Instant::now(),
+                Err(RecvTimeoutError::Timeout) => Some(Wake {
+                    tick_due: false,
+                    late_ns: 0,
+                }),
+                Err(RecvTimeoutError::Disconnected) => None,
             };
-            if !send(Output::Tick(Box::new(snap)), &mut dropped) {
-                return;
+        }
+        self.k += 1;
+        let mut late_ns = 0;
+        if let Some(p) = &self.pacer {
+            late_ns = p.wait(self.k);
+            if late_ns > p.period_ns() {
+                self.overruns += 1;
             }
         }
-        let h = Health {
-            overruns,
-            watchdog,
-            commanded: drive.last_command_time.is_some(),
-            status: drive.status,
-            message: &drive.message,
-            dropped,
-        };
-        if let Some(d) = period.report(sim.state(), h) {
-            if !send(Output::Diag(Box::new(d)), &mut dropped) {
-                return;
+        // Woken at SCHED_FIFO; what follows takes from channels that the
+        // node's normal threads fill, so at normal priority
+        // (pacer::lower_priority says why).
+        if self.fifo {
+            let _ = lower_priority();
+        }
+        if self.realtime && !self.serve() {
+            return None;
+        }
+        if let Some(poll) = &mut self.io.poll {
+            poll();
+        }
+        if let Some(c) = self.io.commands.take() {
+            self.drive.command = c;
+            self.drive.last_command_time = Some(self.sim.state().time);
+        }
+        if self.fifo {
+            if let Err(r) = raise_priority() {
+                self.fifo = false;
+                log::warn!(
+                    "tick thread left at normal priority (SCHED_FIFO refused again: error {r})"
+                );
             }
+        }
+        Some(Wake {
+            tick_due: true,
+            late_ns,
+        })
+    }
+
+    /// One control period: the watchdog, the solve, the checks of the
+    /// state, and the snapshot out. False when no one takes snapshots.
+    fn tick(&mut self) -> bool {
+        let nc = &self.nc;
+        // Watchdog on simulated time.
+        let now = self.sim.state().time;
+        self.watchdog = self.uses_command
+            && self
+                .drive
+                .last_command_time
+                .is_none_or(|t| now - t > nc.command_timeout);
+        let applied = if self.watchdog {
+            0.0
+        } else {
+            self.drive.command
+        };
+        let t0 = Instant::now();
+        let mut fault = None;
+        if let Err(e) = self.sim.advance(nc.steps_per_tick(), applied) {
+            fault = Some(format!("solver error: {}", crate::error_chain(&e)));
+        }
+        let dt_solve = t0.elapsed().as_secs_f64() * 1e6;
+        self.period.solve_sum += dt_solve;
+        self.period.solve_max = self.period.solve_max.max(dt_solve);
+        let state = self.sim.state();
+        let defl = state.mid_defl.abs();
+        if defl > self.limit {
+            self.period.large_deflection = true;
+            if !self.warned_deflection {
+                self.warned_deflection = true;
+                log::warn!(
+                    "rod midspan deflection {:.3} mm at t = {:.6} s exceeds {:.3} mm (1 % of the rod), the small-strain range of the model",
+                    defl * 1e3,
+                    state.time,
+                    self.limit * 1e3
+                );
+            }
+        }
+        if fault.is_none() && state.omega.abs() > nc.max_speed {
+            fault = Some(format!(
+                "overspeed: |crank speed| {:.1} rad/s > max_speed {} rad/s",
+                state.omega.abs(),
+                nc.max_speed
+            ));
+        }
+        if let Some(f) = fault {
+            log::error!(
+                "simulation tripped at t = {:.6} s: {f}; call ~/reset",
+                state.time
+            );
+            self.drive.status = Status::Tripped;
+            self.drive.message = f;
+        }
+        self.period.ticks += 1;
+        let snap = Snapshot {
+            state: self.sim.state().clone(),
+            status: self.drive.status,
+            message: self.drive.message.clone(),
+            produced: Instant::now(),
+        };
+        self.send(Output::Tick(Box::new(snap)))
+    }
+
+    /// The period's report, once a second: false when no one takes it.
+    fn report(&mut self) -> bool {
+        let h = Health {
+            overruns: self.overruns,
+            watchdog: self.watchdog,
+            commanded: self.drive.last_command_time.is_some(),
+            status: self.drive.status,
+            message: &self.drive.message,
+            dropped: self.dropped,
+        };
+        match self.period.report(self.sim.state(), h) {
+            Some(d) => self.send(Output::Diag(Box::new(d))),
+            None => true,
         }
     }
 }
