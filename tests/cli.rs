@@ -407,3 +407,48 @@ fn exit_codes_follow_the_kind_of_error() {
     let o = flexcrank(&["bag", "recover", cut.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+/// The suite's build computes what the shipped binary computes, bit for
+/// bit. tests/run builds the suite in the `ci` profile (the release code
+/// without link-time optimisation); the CSVs of tests/data/release-*.csv
+/// were written by the release binary (`cargo build --release`, LTO,
+/// codegen-units 1) of 8b68537 with `simulate --duration 0.2
+/// --sample-interval 0.005`, on the paper's KED preset and the refined
+/// coupled mechanism. rustc neither reassociates nor contracts
+/// floating-point operations, whatever it inlines, so every number must
+/// be the same; a change that moves the results on purpose writes these
+/// files anew with the release binary.
+#[test]
+fn the_test_build_computes_the_release_binarys_numbers() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let dir = tempfile::tempdir().unwrap();
+    for (config, want) in [
+        (preset("paper-max-stiffness.yaml"), "release-ked-paper.csv"),
+        (
+            data.join("coupled-refined.yaml").display().to_string(),
+            "release-coupled-refined.csv",
+        ),
+    ] {
+        let out = dir.path().join(want);
+        let out_s = out.display().to_string();
+        let o = flexcrank(&[
+            "simulate",
+            "--config",
+            &config,
+            "--duration",
+            "0.2",
+            "--sample-interval",
+            "0.005",
+            "--output",
+            &out_s,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let got = std::fs::read(&out).unwrap();
+        let want_bytes = std::fs::read(data.join(want)).unwrap();
+        assert_eq!(got.len(), want_bytes.len(), "{want}: length");
+        if let Some(line) = (0..got.len()).find(|&i| got[i] != want_bytes[i]) {
+            let row = got[..line].iter().filter(|&&b| b == b'\n').count();
+            panic!("{want}: the first difference is in row {row}");
+        }
+    }
+}

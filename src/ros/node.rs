@@ -205,7 +205,12 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     }
 
     // The tasks and the tick thread.
-    let inputs = command_inputs(&nc, ends.torque_command, ends.joint_commands, recorder.clone());
+    let inputs = command_inputs(
+        &nc,
+        ends.torque_command,
+        ends.joint_commands,
+        recorder.clone(),
+    );
     let (ctl_tx, ctl_rx) = std::sync::mpsc::channel::<Control>();
     let (out_tx, out_rx) = tokio::sync::mpsc::channel::<Output>(256);
     let io = TickerIo {
