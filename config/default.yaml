@@ -58,3 +58,6 @@ flexcrank:
       deflection_scale: 1000.0  # markers magnify the elastic deflections (um -> mm)
       cpu_affinity: []          # CPUs for all the node's threads; empty: any (see config/hil.yaml)
       cpu_dma_latency_us: -1    # PM QoS request while running (0: CPUs poll, never sleep; root); -1: none
+      validity: warn            # past 1 % of the rod (the small-strain model's edge): warn and go on;
+                                #   trip stops there (config/hil.yaml). Overspeed (max_speed) and the
+                                #   rod's yield (rod.yield_strength, default 6061-T6's 276 MPa) always trip

@@ -17,6 +17,9 @@ flexcrank:
       second_moment: 2.726e-9   # m^4
       youngs_modulus: 0.71e11   # Pa
       density: 2710.0           # kg/m^3
+      yield_strength: 276.0e6   # Pa, aluminium 6061-T6 (ASM data sheet; the paper names no alloy):
+                                #   a tick whose outer-fibre strain reaches 276 MPa / E = 3890 ue
+                                #   trips "the rod would yield"
     slider:
       mass: 0.2                 # kg, "at point 4 there is attached mass m = 0.2 kg"
       offset: 0.0               # m, the paper's slider runs through the crank pivot
@@ -55,4 +58,7 @@ flexcrank:
       cpu_affinity: [1]         # all the node's threads on CPU 1 (ros2_control's cpu_affinity);
                                 #   keep the controller on the other CPUs
       cpu_dma_latency_us: -1    # 0 on a machine given to the test (root): the CPUs poll instead of
-                                #   sleeping, and wake-ups come on time (README, Performance)
+                                #   sleeping, and wake-ups come on time (docs/realtime.md)
+      validity: trip            # stop at the step where the rod's midspan deflection passes 1 % of
+                                #   the rod (4 mm), the edge of the small-strain model: a plant that
+                                #   has left its model must not pretend (warn: log it and go on)

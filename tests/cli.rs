@@ -452,3 +452,180 @@ fn the_test_build_computes_the_release_binarys_numbers() {
         }
     }
 }
+
+/// config/hil.yaml with the law torque M_t = `mt0` (constant) in place of
+/// the commands, written into `dir`, and `extra` text replacements.
+fn hil_under_law(dir: &Path, mt0: f64, extra: &[(&str, &str)]) -> String {
+    let mut text = std::fs::read_to_string(preset("hil.yaml")).unwrap();
+    let mut edits = vec![
+        ("source: command".to_string(), "source: law".to_string()),
+        ("mt0: 0.1".to_string(), format!("mt0: {mt0}")),
+        ("mt1: 0.1".to_string(), "mt1: 0.0".to_string()),
+    ];
+    edits.extend(extra.iter().map(|(a, b)| (a.to_string(), b.to_string())));
+    for (from, to) in edits {
+        assert!(text.contains(&from), "hil.yaml has `{from}`");
+        text = text.replacen(&from, &to, 1);
+    }
+    let path = dir.join("hil-law.yaml");
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+/// The plant at its limit offline: hil.yaml's maximal torque, 2 N·m, held
+/// from rest. The rod whips; `simulate` stops at the step whose midspan
+/// deflection passes the small-strain bound (node.validity: trip, 1 % of
+/// the 0.4-m rod), exit 1, naming the time and the quantity, and the CSV
+/// written so far is whole: every row within the bound, as many rows as
+/// the message says, the last one before the stop.
+#[test]
+fn a_saturated_run_stops_cleanly_at_the_small_strain_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = hil_under_law(dir.path(), 2.0, &[]);
+    let out = dir.path().join("run.csv");
+    let out_s = out.display().to_string();
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        &cfg,
+        "--duration",
+        "2",
+        "--output",
+        &out_s,
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the simulation stopped")
+            && err.contains("rod midspan deflection")
+            && err.contains("is beyond ±4.000 mm"),
+        "{err}"
+    );
+    // "... holds the N rows up to t = T0 s): rod midspan deflection D mm at t = T s ..."
+    let number_after = |key: &str| -> f64 {
+        let at = err.find(key).unwrap_or_else(|| panic!("`{key}` in {err}")) + key.len();
+        let rest = &err[at..];
+        let end = rest.find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'));
+        rest[..end.unwrap_or(rest.len())].parse().unwrap()
+    };
+    let rows = number_after("holds the ") as usize;
+    let stop = number_after("mm at t = ");
+    let t = common::csv_column(&out, "t");
+    let defl = common::csv_column(&out, "mid_defl");
+    assert_eq!(t.len(), rows, "the rows the message counts");
+    assert!(!Path::new(&format!("{out_s}.partial")).exists());
+    assert!(defl.iter().all(|d| d.abs() <= 0.004), "within the bound");
+    let last = *t.last().unwrap();
+    assert!(
+        last < stop && stop - last <= 1e-3 + 1e-9,
+        "{last} then {stop}"
+    );
+    // The whip is real (Exudyn's rod reaches centimetres): the bound is
+    // reached within the first second, near 0.3 s.
+    assert!((0.2..1.0).contains(&stop), "{stop}");
+    eprintln!("stopped at t = {stop} s after {rows} rows");
+}
+
+/// The yield trip at the strain computed by hand from the CSV. The
+/// paper's KED mechanism under its law: for each row, the largest
+/// outer-fibre strain of both links, |Δp|/h + |v″| D/2 at every element
+/// end, from the global DOF columns rotated into the link frames (φ for
+/// the crank, ψ for the rod), v″ from the Hermite cubic's second
+/// derivative at the ends, (∓6v₁ ∓ 4hθ₁ ± 6v₂ ∓ 2hθ₂)/h² and
+/// (6v₁ + 2hθ₁ − 6v₂ + 4hθ₂)/h², D the tube's of A and I
+/// (D² = 8I/A + 2A/π). A yield strength of 80 % of E times the run's
+/// peak strain stops the same run at the first row whose strain reaches
+/// it, with the rows before it written.
+#[test]
+fn the_yield_trip_comes_at_the_strain_computed_by_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.csv");
+    let full_s = full.display().to_string();
+    let o = simulate("paper-max-stiffness.yaml", "0.3", &full_s, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let col = |name: &str| common::csv_column(&full, name);
+    let cfg = ModelConfig::paper_max_stiffness();
+    let diameter = |a: f64, i: f64| (8.0 * i / a + 2.0 * a / std::f64::consts::PI).sqrt();
+    let (dc, dr) = (
+        diameter(cfg.crank.area, cfg.crank.second_moment),
+        diameter(cfg.rod.area, cfg.rod.second_moment),
+    );
+    let (hc, hr) = (cfg.crank.length, cfg.rod.length / 2.0);
+    let (phi, psi) = (col("phi"), col("psi"));
+    let (u2, w2, t2c, t2r) = (col("u2"), col("w2"), col("theta2_crank"), col("theta2_rod"));
+    let (u3, w3, t3, u4, t4) = (
+        col("u3"),
+        col("w3"),
+        col("theta3"),
+        col("u4"),
+        col("theta4"),
+    );
+    let element = |(p1, v1, t1): (f64, f64, f64), (p2, v2, t2): (f64, f64, f64), h: f64, d: f64| {
+        let k0 = (-6.0 * v1 - 4.0 * h * t1 + 6.0 * v2 - 2.0 * h * t2) / (h * h);
+        let k1 = (6.0 * v1 + 2.0 * h * t1 - 6.0 * v2 + 4.0 * h * t2) / (h * h);
+        ((p2 - p1) / h).abs() + k0.abs().max(k1.abs()) * d / 2.0
+    };
+    let strain: Vec<f64> = (0..phi.len())
+        .map(|k| {
+            let to = |angle: f64, u: f64, w: f64| {
+                let (s, c) = angle.sin_cos();
+                (c * u + s * w, -s * u + c * w)
+            };
+            let (pc, vc) = to(phi[k], u2[k], w2[k]);
+            let crank = element((0.0, 0.0, 0.0), (pc, vc, t2c[k]), hc, dc);
+            let node = |u: f64, w: f64, t: f64| {
+                let (p, v) = to(psi[k], u, w);
+                (p, v, t)
+            };
+            let (a, m, b) = (
+                node(u2[k], w2[k], t2r[k]),
+                node(u3[k], w3[k], t3[k]),
+                node(u4[k], 0.0, t4[k]),
+            );
+            crank.max(element(a, m, hr, dr)).max(element(m, b, hr, dr))
+        })
+        .collect();
+    let peak = strain.iter().cloned().fold(0.0, f64::max);
+    let yield_strain = 0.8 * peak;
+    let first = strain.iter().position(|&e| e >= yield_strain).unwrap();
+    // A yield strength between two rows' strains would be the strict test;
+    // 80 % of the peak lies between rows first − 1 and first (checked).
+    assert!(strain[first - 1] < yield_strain);
+    let yield_strength = yield_strain * cfg.rod.youngs_modulus;
+    let text = std::fs::read_to_string(preset("paper-max-stiffness.yaml"))
+        .unwrap()
+        .replace(
+            "density: 2710.0",
+            &format!("density: 2710.0\n      yield_strength: {yield_strength:e}"),
+        );
+    let low = dir.path().join("low-yield.yaml");
+    std::fs::write(&low, text).unwrap();
+    let out = dir.path().join("low.csv");
+    let out_s = out.display().to_string();
+    let low_s = low.display().to_string();
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        &low_s,
+        "--duration",
+        "0.3",
+        "--output",
+        &out_s,
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("would yield"), "{err}");
+    let t = common::csv_column(&out, "t");
+    assert_eq!(t.len(), first, "the rows before the first that reaches it");
+    let t_full = col("t");
+    assert!(
+        err.contains(&format!("at t = {} s", t_full[first])),
+        "{err}"
+    );
+    eprintln!(
+        "peak strain {:.1} ue; yield at {:.1} ue, row {first} (t = {} s)",
+        peak * 1e6,
+        yield_strain * 1e6,
+        t_full[first]
+    );
+}

@@ -17,13 +17,20 @@ fn hil() -> String {
     repo().join("config/hil.yaml").display().to_string()
 }
 
-/// Lockstep: each command advances exactly one control period (100 steps)
-/// and is applied as sent; cycles per second are printed for the record.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
-async fn lockstep_advances_one_period_per_command() {
-    let mut node = start_node(
-        41,
+/// The node on config/hil.yaml in lockstep on `domain`, and a peer
+/// named `name` with a torque_command publisher and a mechanism_state
+/// subscription.
+fn lockstep_hil(
+    domain: u16,
+    name: &str,
+) -> (
+    NodeProc,
+    RustPeer,
+    ros2_client::Publisher<Float64>,
+    ros2_client::Subscription<MechanismState>,
+) {
+    let node = start_node(
+        domain,
         &[
             "node",
             "--config",
@@ -33,9 +40,43 @@ async fn lockstep_advances_one_period_per_command() {
             "node.lockstep:=true",
         ],
     );
-    let mut peer = RustPeer::new(41, "lockstep_peer");
+    let mut peer = RustPeer::new(domain, name);
     let cmd = peer.commands("/torque_command", reliable(10));
     let ms = peer.states("/mechanism_state");
+    (node, peer, cmd, ms)
+}
+
+/// Calls the node's ~/reset (waiting 5 s for the service and 5 s for
+/// the reply).
+async fn call_reset(peer: &mut RustPeer) -> TriggerResponse {
+    let client = peer
+        .node
+        .create_client::<TriggerRequest, TriggerResponse>(
+            ServiceMapping::Enhanced,
+            &Name::parse("/flexcrank/reset").unwrap(),
+            &ServiceTypeName::new("std_srvs", "Trigger"),
+            reliable(10),
+            reliable(10),
+        )
+        .unwrap();
+    tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&peer.node))
+        .await
+        .expect("service");
+    tokio::time::timeout(
+        Duration::from_secs(5),
+        client.async_call_service(TriggerRequest::default()),
+    )
+    .await
+    .expect("reply in time")
+    .expect("reply")
+}
+
+/// Lockstep: each command advances exactly one control period (100 steps)
+/// and is applied as sent; cycles per second are printed for the record.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
+async fn lockstep_advances_one_period_per_command() {
+    let (mut node, mut peer, cmd, ms) = lockstep_hil(41, "lockstep_peer");
     peer.wait_matched(Some(&cmd), Some(&ms)).await;
     // Discovery is symmetric but not simultaneous: repeat the first command until a state comes.
     let mut first = None;
@@ -311,26 +352,7 @@ async fn bad_commands_saturation_watchdog_and_trip() {
         "no time advances while tripped"
     );
     // ~/reset brings it back.
-    let client = peer
-        .node
-        .create_client::<TriggerRequest, TriggerResponse>(
-            ServiceMapping::Enhanced,
-            &Name::parse("/flexcrank/reset").unwrap(),
-            &ServiceTypeName::new("std_srvs", "Trigger"),
-            reliable(10),
-            reliable(10),
-        )
-        .unwrap();
-    tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&peer.node))
-        .await
-        .expect("service");
-    let resp = tokio::time::timeout(
-        Duration::from_secs(5),
-        client.async_call_service(TriggerRequest::default()),
-    )
-    .await
-    .expect("reply in time")
-    .expect("reply");
+    let resp = call_reset(&mut peer).await;
     assert!(resp.success, "{resp:?}");
     let m = next_where(&ms, Duration::from_secs(2), |_| true)
         .await
@@ -592,4 +614,123 @@ fn bad_ros_arguments_and_environment_exit_2() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(named), "{args:?}: {err}");
     }
+}
+
+/// A controller that saturates: config/hil.yaml (validity: trip) driven
+/// by its own max_torque, 2 N·m, held from rest, one command per tick
+/// (lockstep, so that every state the node publishes is seen). The
+/// unloaded rod starts to whip: its midspan deflection passes the
+/// small-strain bound (1 % of the rod, 4 mm) while the crank is still far
+/// below max_speed. Every published joint_states and mechanism_state is
+/// finite, within max_speed and within the bound; the node trips at the
+/// step that passes it, before anything of that tick goes out: a
+/// mechanism_state repeats the last good state with STATUS_TRIPPED and
+/// the reason, /diagnostics says ERROR with the reason and the simulated
+/// time, and ~/reset brings the plant back.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
+async fn saturated_controller_trips_at_the_models_edge() {
+    let (mut node, mut peer, cmd, ms) = lockstep_hil(49, "saturated_peer");
+    let js: ros2_client::Subscription<JointState> =
+        peer.subscription("/joint_states", "sensor_msgs", "JointState", reliable(10));
+    let diag = peer.diagnostics();
+    peer.wait_matched(Some(&cmd), Some(&ms)).await;
+    tokio::time::timeout(Duration::from_secs(10), js.wait_for_publisher(&peer.node))
+        .await
+        .expect("joint_states");
+    let (max_speed, bound) = (500.0, 0.01 * 0.4);
+    let check_js = |j: &JointState| {
+        let all = j.position.iter().chain(&j.velocity).chain(&j.effort);
+        assert!(all.clone().all(|v| v.is_finite()), "{j:?}");
+        assert!(j.velocity[0].abs() <= max_speed, "{j:?}");
+    };
+    // One command per state, until the trip's notice.
+    let (mut good, mut joints) = (Vec::new(), 0usize);
+    let mut tripped = None;
+    for _ in 0..5000 {
+        cmd.publish(Float64 { data: 2.0 }).unwrap();
+        let Some(m) = next_where(&ms, Duration::from_millis(500), |_| true).await else {
+            continue;
+        };
+        while let Ok(Some((j, _))) = js.take() {
+            check_js(&j);
+            joints += 1;
+        }
+        if m.solver_status == MechanismState::STATUS_TRIPPED {
+            tripped = Some(m);
+            break;
+        }
+        good.push(m);
+    }
+    let tripped = tripped.expect("the node trips");
+    let last = good.last().expect("states before the trip");
+    for m in &good {
+        let values = [
+            m.crank_angle,
+            m.crank_speed,
+            m.crank_acceleration,
+            m.mid_defl,
+        ];
+        assert!(values.iter().all(|v| v.is_finite()), "{m:?}");
+        assert!(m.dof_values.iter().all(|v| v.is_finite()), "{m:?}");
+        assert!(m.crank_speed.abs() <= max_speed, "{}", m.crank_speed);
+        assert!(m.mid_defl.abs() <= bound, "{}", m.mid_defl);
+    }
+    assert!(joints > good.len() / 2, "{joints} joint_states");
+    eprintln!(
+        "tripped after {} states, at {:.3} rad/s and {:.3} mm: {}",
+        good.len(),
+        last.crank_speed,
+        last.mid_defl * 1e3,
+        tripped.status_message
+    );
+    assert!(
+        tripped.status_message.contains("the rod left the model"),
+        "{}",
+        tripped.status_message
+    );
+    // The notice is the last good state, bit for bit.
+    assert_eq!(tripped.step, last.step);
+    assert_eq!(tripped.crank_speed.to_bits(), last.crank_speed.to_bits());
+    assert_eq!(tripped.dof_values, last.dof_values);
+    // The step that passed the bound is in the tick after the last good
+    // one (the whip rings at kHz: a tick's end can sit far below the
+    // bound that a step inside it passed).
+    let at = tripped.status_message.rsplit("at t = ").next().unwrap();
+    let at: f64 = at.trim_end_matches(" s").parse().unwrap();
+    let t_last = last.header.stamp.seconds();
+    assert!(
+        t_last < at && at <= t_last + 1e-3 + 1e-9,
+        "{t_last} then {at}"
+    );
+    let d = next_where(&diag, Duration::from_secs(5), |d| {
+        d.status[0].level == DiagnosticStatus::ERROR
+    })
+    .await
+    .expect("diagnostics ERROR");
+    let text = &d.status[0].message;
+    assert!(
+        text.contains("the rod left the model") && text.contains("at t = "),
+        "{text}"
+    );
+    assert_eq!(
+        diag_value(&d, "sim_time_s"),
+        format!("{:.6}", last.header.stamp.seconds()),
+        "diagnostics describe the last good state"
+    );
+    let margin: f64 = diag_value(&d, "yield_margin").parse().unwrap();
+    assert!(margin > 0.0 && margin < 1.0, "yield margin {margin}");
+    // ~/reset brings it back.
+    let resp = call_reset(&mut peer).await;
+    assert!(resp.success, "{resp:?}");
+    cmd.publish(Float64 { data: 0.0 }).unwrap();
+    let m = next_where(&ms, Duration::from_secs(2), |_| true)
+        .await
+        .expect("a state after the reset");
+    assert_eq!(m.solver_status, MechanismState::STATUS_RUNNING);
+    assert_eq!(m.step, 100, "one tick from the initial state");
+    peer.close().await;
+    let (code, _) = stop_in_async(&mut node, libc::SIGTERM);
+    assert_eq!(code, Some(0), "{}", node.stderr());
+    assert!(node.stderr().contains("simulation tripped"));
 }

@@ -4,13 +4,16 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use flexcrank::bag::BagWriter;
+use flexcrank::fem::mesh::Link;
+use flexcrank::model::strength::Strength;
 use flexcrank::ros::args::{Names, RosArgs};
 use flexcrank::ros::convert::{joint_state, mechanism_state, StateContext};
 use flexcrank::ros::msgs::{encode, Clock, Time};
-use flexcrank::ros::params::Params;
+use flexcrank::ros::params::{Params, Validity};
 use flexcrank::ros::ticker::Status;
 use flexcrank::ros::topics::{Cadence, Topic, TOPICS};
 use flexcrank::ros::visuals::{robot_description, Visuals};
+use flexcrank::sim::Envelope;
 use flexcrank::{Simulator, State};
 
 use super::output::{CsvOut, Progress};
@@ -124,13 +127,25 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let total = steps_for(a.duration, dt, "--duration", false)?;
     let every = steps_for(a.sample_interval, dt, "--sample-interval", true)?.max(1);
     let mut sim = Simulator::new(&params.model).context("cannot start the simulator")?;
+    let limit = params.model.deflection_limit();
+    // The node's limits: the rig's speed, and the small-strain bound where
+    // node.validity is trip.
+    sim.set_envelope(Envelope {
+        max_speed: params.node.max_speed,
+        max_deflection: match params.node.validity {
+            Validity::Trip => limit,
+            Validity::Warn => f64::INFINITY,
+        },
+    });
+    let strength = Strength::new(sim.config(), sim.node_info());
     let mut bag = SimBag::create(&a, &sim, &params)?;
     let mut out = CsvOut::create(&a.output, sim.dof_names())?;
     out.row(sim.state())?;
     let bar = Progress::new(total);
     let tick = bag.as_ref().map_or(u64::MAX, |b| b.every);
-    let limit = params.model.deflection_limit();
     let mut warned = false;
+    let mut rows = 1u64;
+    let mut last_row = 0.0;
     // Advance from event to event (a CSV row, a bag tick, the end): the
     // outputs are filled only there, and the dynamics are bit for bit
     // those of stepping one by one.
@@ -144,7 +159,24 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .into_iter()
         .min()
         .unwrap_or(total);
-        let st = sim.advance(next - n, 0.0)?;
+        let st = match sim.advance(next - n, 0.0) {
+            Ok(st) => st,
+            Err(e) => {
+                return Err(stopped(e.into(), out, bag, rows, last_row, &a));
+            }
+        };
+        let peak = strength.peak(st);
+        if peak.yields() {
+            let stop = anyhow::anyhow!(
+                "the {} would yield at t = {} s: outer-fibre strain {:.0} µε at {:.3} m from its first node reaches the yield strain {:.0} µε",
+                if peak.link == Link::Crank { "crank" } else { "rod" },
+                st.time,
+                peak.strain * 1e6,
+                peak.s,
+                peak.yield_strain * 1e6
+            );
+            return Err(stopped(stop, out, bag, rows, last_row, &a));
+        }
         n = next;
         if !warned && st.mid_defl.abs() > limit {
             warned = true;
@@ -157,6 +189,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         if n.is_multiple_of(every) || n == total {
             out.row(st)?;
+            rows += 1;
+            last_row = st.time;
         }
         if let Some(b) = &mut bag {
             if n.is_multiple_of(b.every) {
@@ -179,4 +213,33 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.output.display()
     );
     Ok(())
+}
+
+/// A run that stopped early at `cause`: the rows written so far become
+/// the whole CSV (and the bag is finished), and the error says what
+/// stopped it and what the file holds.
+fn stopped(
+    cause: anyhow::Error,
+    out: CsvOut,
+    bag: Option<SimBag>,
+    rows: u64,
+    last_row: f64,
+    a: &Args,
+) -> anyhow::Error {
+    if let Err(e) = out.finish() {
+        return cause.context(format!(
+            "the simulation stopped, and the CSV could not be finished ({e:#})"
+        ));
+    }
+    if let Some(b) = bag {
+        if let Err(e) = b.w.finish() {
+            return cause.context(format!(
+                "the simulation stopped, and the bag could not be finished ({e:#})"
+            ));
+        }
+    }
+    cause.context(format!(
+        "the simulation stopped ({} holds the {rows} rows up to t = {last_row} s)",
+        a.output.display()
+    ))
 }

@@ -116,6 +116,20 @@ pub struct LinkConfig {
     pub youngs_modulus: f64,
     /// Density, kg/m³.
     pub density: f64,
+    /// Yield strength (0.2 % proof stress), Pa: where the outer fibre's
+    /// strain reaches it, the link would yield ([`super::strength`]).
+    #[serde(default = "default_yield_strength")]
+    pub yield_strength: f64,
+}
+
+/// Aluminium 6061-T6, the usual alloy of such tubes: tensile yield
+/// strength 276 MPa (ASM Aerospace Specification Metals, "Aluminum
+/// 6061-T6; 6061-T651" data sheet; ASTM B221 guarantees at least 240 MPa).
+/// With the paper's E = 71 GPa the yield strain is 3.9·10⁻³.
+pub const YIELD_STRENGTH_6061_T6: f64 = 276e6;
+
+fn default_yield_strength() -> f64 {
+    YIELD_STRENGTH_6061_T6
 }
 
 impl LinkConfig {
@@ -275,6 +289,7 @@ fn check_link(name: &str, l: &LinkConfig) -> Result<(), InvalidConfig> {
     positive(&format!("{name}.second_moment"), l.second_moment)?;
     positive(&format!("{name}.youngs_modulus"), l.youngs_modulus)?;
     positive(&format!("{name}.density"), l.density)?;
+    positive(&format!("{name}.yield_strength"), l.yield_strength)?;
     Ok(())
 }
 
@@ -370,6 +385,8 @@ impl ModelConfig {
             second_moment,
             youngs_modulus: paper::YOUNGS_MODULUS,
             density: paper::DENSITY,
+            // The paper names no alloy or strength.
+            yield_strength: YIELD_STRENGTH_6061_T6,
         };
         let raw = RawModel {
             crank: link(paper::CRANK_LENGTH, paper::CRANK_SECTION),

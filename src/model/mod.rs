@@ -11,6 +11,7 @@ pub mod config;
 pub mod coupled;
 pub mod ked;
 pub mod state;
+pub mod strength;
 
 pub use config::{FormulationKind, InvalidConfig, LoadConfig, ModelConfig, RawModel, TorqueSource};
 pub use state::{NodeDeflection, NodeInfo, State};
@@ -45,6 +46,19 @@ pub enum StepError {
         /// The speed computed.
         omega: f64,
     },
+    /// The step's result left the range the simulator was asked to keep
+    /// it in ([`crate::sim::Envelope`]); the step is committed.
+    #[error("{quantity} {} at t = {time} s is beyond ±{}", .quantity.show(*.value), .quantity.show(*.bound))]
+    OutOfRange {
+        /// Time of the step's end, s.
+        time: f64,
+        /// What left its range.
+        quantity: Quantity,
+        /// Its value (signed).
+        value: f64,
+        /// The bound its size passed.
+        bound: f64,
+    },
     /// The elastic solve failed.
     #[error("elastic solve failed at t = {time} s")]
     Elastic {
@@ -54,6 +68,44 @@ pub enum StepError {
         #[source]
         failure: StepFailure,
     },
+}
+
+/// A quantity a step's result is held within.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    /// The crank speed φ̇, rad/s.
+    CrankSpeed,
+    /// The rod's midspan deflection from its chord A–B, m.
+    MidDeflection,
+}
+
+impl Quantity {
+    /// A value of the quantity with its unit, as messages print it.
+    pub fn show(self, v: f64) -> String {
+        match self {
+            Quantity::CrankSpeed => format!("{v:.1} rad/s"),
+            Quantity::MidDeflection => format!("{:.3} mm", v * 1e3),
+        }
+    }
+}
+
+impl std::fmt::Display for Quantity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Quantity::CrankSpeed => "crank speed",
+            Quantity::MidDeflection => "rod midspan deflection",
+        })
+    }
+}
+
+/// The outputs of a committed state that are checked after every step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Probe {
+    /// The crank speed φ̇, rad/s (as [`State::omega`]).
+    pub omega: f64,
+    /// The rod's midspan deflection from its chord, m (as
+    /// [`State::mid_defl`], the same bits).
+    pub mid_defl: f64,
 }
 
 /// What every formulation provides to the simulator.
@@ -75,6 +127,10 @@ pub trait Formulation {
     /// Writes the outputs of the committed state into `out` (all fields
     /// but `step` and `time`, which the simulator keeps).
     fn fill(&self, out: &mut State);
+
+    /// The committed state's crank speed and midspan deflection, without
+    /// the rest of the outputs.
+    fn probe(&self) -> Probe;
 
     /// Names of the elastic DOFs, in the order of [`State::elastic`].
     fn dof_names(&self) -> &[String];
@@ -131,6 +187,14 @@ impl Formulation for Engine {
 
     fn fill(&self, out: &mut State) {
         self.get().fill(out)
+    }
+
+    #[inline]
+    fn probe(&self) -> Probe {
+        match self {
+            Engine::Ked(k) => k.probe(),
+            Engine::Coupled(c) => c.probe(),
+        }
     }
 
     fn dof_names(&self) -> &[String] {

@@ -68,3 +68,32 @@ pub struct State {
     /// chord A–B, m, positive along n = e turned +90° (e from A to B).
     pub mid_defl: f64,
 }
+
+impl State {
+    /// Whether every number of the state is finite.
+    pub fn is_finite(&self) -> bool {
+        let scalars = [
+            self.time,
+            self.phi,
+            self.omega,
+            self.alpha,
+            self.psi,
+            self.psi_dot,
+            self.rod_origin[0],
+            self.rod_origin[1],
+            self.slider_x,
+            self.slider_v,
+            self.torque,
+            self.torque_command,
+            self.mid_defl,
+        ];
+        scalars.iter().all(|v| v.is_finite())
+            && self.elastic.iter().all(|v| v.is_finite())
+            && self.elastic_rate.iter().all(|v| v.is_finite())
+            && self.nodes.iter().all(|n| {
+                [n.u, n.w, n.theta, n.axial, n.transverse]
+                    .iter()
+                    .all(|v| v.is_finite())
+            })
+    }
+}

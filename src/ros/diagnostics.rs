@@ -70,6 +70,21 @@ pub fn diagnostics(
             bag_failure.as_deref().unwrap_or("recording"),
         ));
     }
+    // The period's peak outer-fibre strain against its link's yield
+    // strain (none in a period without ticks).
+    let strength = d.strain_peak.map(|p| {
+        let link = match p.link {
+            crate::fem::mesh::Link::Crank => "crank",
+            crate::fem::mesh::Link::Rod => "rod",
+        };
+        [
+            kv("strain_peak_ue", format!("{:.1}", p.strain * 1e6)),
+            kv("strain_peak_link", link),
+            kv("yield_strain_ue", format!("{:.1}", p.yield_strain * 1e6)),
+            kv("yield_margin", format!("{:.4}", p.margin())),
+        ]
+    });
+    let strength = strength.into_iter().flatten();
     DiagnosticArray {
         header: Header {
             stamp: Time::from_seconds(d.sim_time),
@@ -118,6 +133,7 @@ pub fn diagnostics(
                 ),
             ]
             .into_iter()
+            .chain(strength)
             .chain(bag_values)
             .collect(),
         }],

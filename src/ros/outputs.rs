@@ -55,6 +55,15 @@ impl Outputs {
     pub async fn run(mut self, mut from_ticks: tokio::sync::mpsc::Receiver<Output>) {
         while let Some(out) = from_ticks.recv().await {
             match out {
+                Output::Tick(snap) if snap.notice => {
+                    // A trip: the last good state again, with the trip's
+                    // status and reason, on mechanism_state alone.
+                    let st = &snap.state;
+                    let stamp = Time::from_seconds(st.time);
+                    let ms = mechanism_state(st, snap.status, &snap.message, stamp, &self.context);
+                    self.record(Topic::MechanismState, wall_ns(), &ms);
+                    let _ = self.mechanism_state.publish(ms);
+                }
                 Output::Tick(snap) => {
                     let st = &snap.state;
                     let stamp = Time::from_seconds(st.time);

@@ -89,6 +89,22 @@ pub struct RawNode {
     /// A PM QoS request held on /dev/cpu_dma_latency while the node runs,
     /// µs; −1: none.
     pub cpu_dma_latency_us: i64,
+    /// What the node does when the rod leaves the model's small-strain
+    /// range.
+    pub validity: Validity,
+}
+
+/// `node.validity`: what a run does where the rod's midspan deflection
+/// passes 1 % of its length, the edge of the small-strain model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Validity {
+    /// Warn once (log, /diagnostics WARN) and go on.
+    #[default]
+    Warn,
+    /// Stop at the step that passes it, as at overspeed: a plant that has
+    /// left its model must not pretend.
+    Trip,
 }
 
 impl Default for RawNode {
@@ -124,6 +140,8 @@ impl Default for RawNode {
             // No request: idle CPUs sleep as the kernel likes (a request
             // keeps them polling, which burns the core).
             cpu_dma_latency_us: -1,
+            // Today's behaviour; a HIL rig sets trip (config/hil.yaml).
+            validity: Validity::Warn,
         }
     }
 }
@@ -713,6 +731,15 @@ mod tests {
             get("node.cpu_dma_latency_us"),
             Some(ParameterValue::Integer(-1))
         );
-        assert_eq!(p.len(), 40);
+        // Declared though the file leaves them out: the defaults.
+        assert_eq!(
+            get("rod.yield_strength"),
+            Some(ParameterValue::Double(276e6))
+        );
+        assert_eq!(
+            get("node.validity"),
+            Some(ParameterValue::String("warn".into()))
+        );
+        assert_eq!(p.len(), 43);
     }
 }

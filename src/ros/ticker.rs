@@ -13,8 +13,9 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::pacer::{lower_priority, raise_priority, Pacer};
-use super::params::NodeConfig;
-use crate::sim::{Simulator, State};
+use super::params::{NodeConfig, Validity};
+use crate::model::strength::{StrainPeak, Strength};
+use crate::sim::{Envelope, Quantity, Simulator, State, StepError};
 use crate::stats::percentile;
 
 /// The latest torque command and the counters the DDS side keeps.
@@ -72,7 +73,9 @@ pub enum Status {
     Running,
     /// Paused by ~/pause.
     Paused,
-    /// Stopped by overspeed or a solver error until ~/reset.
+    /// Stopped at the edge of the model or the rig (overspeed, the
+    /// small-strain bound with `node.validity: trip`, yield), or by a
+    /// solver error, until ~/reset.
     Tripped,
 }
 
@@ -87,6 +90,12 @@ pub struct Snapshot {
     pub message: String,
     /// When the tick finished (for latency measurements).
     pub produced: Instant,
+    /// The link nearest its yield in `state`.
+    pub strength: StrainPeak,
+    /// The trip's notice: `state` is the last good one (already
+    /// published), sent again with the trip's status on mechanism_state
+    /// alone; nothing of the tick that tripped goes out.
+    pub notice: bool,
 }
 
 /// Tick timing and fault statistics over one diagnostics period.
@@ -122,6 +131,9 @@ pub struct Diag {
     pub omega: f64,
     /// Midspan deflection, m.
     pub mid_defl: f64,
+    /// The period's largest outer-fibre strain relative to its link's
+    /// yield strain, with where it was.
+    pub strain_peak: Option<StrainPeak>,
 }
 
 /// Output of the tick loop.
@@ -197,6 +209,11 @@ struct Ticker {
     /// The small-strain bound on the rod's midspan deflection, m.
     limit: f64,
     warned_deflection: bool,
+    /// The links' yield check.
+    strength: Strength,
+    /// The state last published (the one the trip's notice repeats, and
+    /// what the reports describe).
+    last_good: State,
     watchdog: bool,
     /// Ticks due so far (real time).
     k: u64,
@@ -239,9 +256,22 @@ impl Ticker {
                 }
             };
         let capacity = (nc.publish_rate * nc.real_time_factor.max(1.0) * 2.0) as usize + 16;
+        let mut sim = sim;
+        let limit = sim.config().deflection_limit();
+        // Every step is held within the rig's speed limit and, where the
+        // plant must not leave its model, the small-strain bound.
+        sim.set_envelope(Envelope {
+            max_speed: nc.max_speed,
+            max_deflection: match nc.validity {
+                Validity::Trip => limit,
+                Validity::Warn => f64::INFINITY,
+            },
+        });
         Ticker {
+            strength: Strength::new(sim.config(), sim.node_info()),
+            last_good: sim.state().clone(),
             uses_command: sim.config().torque.source.uses_command(),
-            limit: sim.config().deflection_limit(),
+            limit,
             blocking: nc.lockstep || nc.real_time_factor == 0.0,
             sim,
             nc,
@@ -262,8 +292,15 @@ impl Ticker {
     /// The control requests waiting: false when the loop is to stop.
     fn serve(&mut self) -> bool {
         let io = &mut self.io;
-        self.drive
-            .serve(&io.control, &mut io.poll, &io.commands, &mut self.sim)
+        let go_on = self
+            .drive
+            .serve(&io.control, &mut io.poll, &io.commands, &mut self.sim);
+        // After a reset the simulator's state is the initial one; while
+        // tripped it is the one that tripped, which is never published.
+        if self.drive.status != Status::Tripped {
+            self.last_good.clone_from(self.sim.state());
+        }
+        go_on
     }
 
     /// Hands `out` to the DDS side: false when no one is left to take it.
@@ -343,7 +380,9 @@ impl Ticker {
     }
 
     /// One control period: the watchdog, the solve, the checks of the
-    /// state, and the snapshot out. False when no one takes snapshots.
+    /// state, and the snapshot out. False when no one takes snapshots. A
+    /// tick whose solve fails or whose state fails a check publishes
+    /// nothing of its own: it trips ([`Ticker::trip`]).
     fn tick(&mut self) -> bool {
         let nc = &self.nc;
         // Watchdog on simulated time.
@@ -359,14 +398,21 @@ impl Ticker {
             self.drive.command
         };
         let t0 = Instant::now();
-        let mut fault = None;
-        if let Err(e) = self.sim.advance(nc.steps_per_tick(), applied) {
-            fault = Some(format!("solver error: {}", crate::error_chain(&e)));
-        }
+        let solved = self.sim.advance(nc.steps_per_tick(), applied).map(|_| ());
         let dt_solve = t0.elapsed().as_secs_f64() * 1e6;
         self.period.solve_sum += dt_solve;
         self.period.solve_max = self.period.solve_max.max(dt_solve);
+        self.period.ticks += 1;
+        if let Err(e) = solved {
+            return self.trip(self.reason(&e));
+        }
         let state = self.sim.state();
+        let strength = self.strength.peak(state);
+        if let Some(why) = self.check(state, &strength) {
+            return self.trip(why);
+        }
+        let state = self.sim.state();
+        self.period.strain(strength);
         let defl = state.mid_defl.abs();
         if defl > self.limit {
             self.period.large_deflection = true;
@@ -380,33 +426,99 @@ impl Ticker {
                 );
             }
         }
-        if fault.is_none() && state.omega.abs() > nc.max_speed {
-            fault = Some(format!(
-                "overspeed: |crank speed| {:.1} rad/s > max_speed {} rad/s",
-                state.omega.abs(),
-                nc.max_speed
-            ));
-        }
-        if let Some(f) = fault {
-            log::error!(
-                "simulation tripped at t = {:.6} s: {f}; call ~/reset",
-                state.time
-            );
-            self.drive.status = Status::Tripped;
-            self.drive.message = f;
-        }
-        self.period.ticks += 1;
+        self.last_good.clone_from(state);
         let snap = Snapshot {
-            state: self.sim.state().clone(),
+            state: state.clone(),
             status: self.drive.status,
             message: self.drive.message.clone(),
             produced: Instant::now(),
+            strength,
+            notice: false,
         };
         self.send(Output::Tick(Box::new(snap)))
     }
 
+    /// Why a solve failed, in the node's words.
+    fn reason(&self, e: &StepError) -> String {
+        match *e {
+            StepError::OutOfRange {
+                time,
+                quantity: Quantity::CrankSpeed,
+                value,
+                bound,
+            } => format!(
+                "overspeed: |crank speed| {:.1} rad/s > max_speed {bound} rad/s at t = {time:.6} s",
+                value.abs()
+            ),
+            StepError::OutOfRange {
+                time,
+                quantity: Quantity::MidDeflection,
+                value,
+                bound,
+            } => format!(
+                "the rod left the model: midspan deflection {:.3} mm > {:.3} mm (1 % of the rod, the small-strain bound; node.validity: trip) at t = {time:.6} s",
+                value.abs() * 1e3,
+                bound * 1e3
+            ),
+            _ => format!("solver error: {}", crate::error_chain(e)),
+        }
+    }
+
+    /// What a solved state fails of the checks before it may go out:
+    /// every value finite, and the links short of their yield strain.
+    fn check(&self, state: &State, strength: &StrainPeak) -> Option<String> {
+        if !state.is_finite() {
+            return Some(format!(
+                "solver error: the state at t = {:.6} s is not finite",
+                state.time
+            ));
+        }
+        if strength.yields() {
+            let cfg = self.sim.config();
+            let (name, link) = match strength.link {
+                crate::fem::mesh::Link::Crank => ("crank", &cfg.crank),
+                crate::fem::mesh::Link::Rod => ("rod", &cfg.rod),
+            };
+            return Some(format!(
+                "the {name} would yield: outer-fibre strain {:.0} µε at {:.3} m from its first node reaches the yield strain {:.0} µε ({name}.yield_strength {} MPa) at t = {:.6} s",
+                strength.strain * 1e6,
+                strength.s,
+                strength.yield_strain * 1e6,
+                link.yield_strength * 1e-6,
+                state.time
+            ));
+        }
+        None
+    }
+
+    /// Trips: the last good state goes out again on mechanism_state with
+    /// the trip's status and reason, and /diagnostics reports at once.
+    fn trip(&mut self, why: String) -> bool {
+        log::error!("simulation tripped: {why}; call ~/reset");
+        self.drive.status = Status::Tripped;
+        self.drive.message = why;
+        let snap = Snapshot {
+            state: self.last_good.clone(),
+            status: Status::Tripped,
+            message: self.drive.message.clone(),
+            produced: Instant::now(),
+            strength: self.strength.peak(&self.last_good),
+            notice: true,
+        };
+        self.send(Output::Tick(Box::new(snap))) && self.report_now()
+    }
+
     /// The period's report, once a second: false when no one takes it.
     fn report(&mut self) -> bool {
+        self.report_at(false)
+    }
+
+    /// The period's report now, whatever its length.
+    fn report_now(&mut self) -> bool {
+        self.report_at(true)
+    }
+
+    fn report_at(&mut self, now: bool) -> bool {
         let h = Health {
             overruns: self.overruns,
             watchdog: self.watchdog,
@@ -415,7 +527,7 @@ impl Ticker {
             message: &self.drive.message,
             dropped: self.dropped,
         };
-        match self.period.report(self.sim.state(), h) {
+        match self.period.report(&self.last_good, h, now) {
             Some(d) => self.send(Output::Diag(Box::new(d))),
             None => true,
         }
@@ -498,6 +610,7 @@ struct Period {
     solve_sum: f64,
     solve_max: f64,
     large_deflection: bool,
+    strain_peak: Option<StrainPeak>,
 }
 
 /// What the loop knows beyond timing, for a report.
@@ -520,13 +633,23 @@ impl Period {
             solve_sum: 0.0,
             solve_max: 0.0,
             large_deflection: false,
+            strain_peak: None,
         }
     }
 
-    /// After a second of wall time: the period's report, and a new period.
-    fn report(&mut self, state: &State, h: Health) -> Option<Diag> {
+    /// Keeps the period's strain peak nearest its yield.
+    fn strain(&mut self, p: StrainPeak) {
+        let ratio = |q: &StrainPeak| q.strain / q.yield_strain;
+        if self.strain_peak.is_none_or(|w| ratio(&p) > ratio(&w)) {
+            self.strain_peak = Some(p);
+        }
+    }
+
+    /// After a second of wall time (or `now`): the period's report, and a
+    /// new period.
+    fn report(&mut self, state: &State, h: Health, now: bool) -> Option<Diag> {
         let wall = self.start.elapsed().as_secs_f64();
-        if wall < 1.0 {
+        if wall < 1.0 && !now {
             return None;
         }
         let l = &mut self.lateness_us;
@@ -562,6 +685,7 @@ impl Period {
             sim_time: state.time,
             omega: state.omega,
             mid_defl: state.mid_defl,
+            strain_peak: self.strain_peak.take(),
         };
         l.clear();
         self.solve_sum = 0.0;

@@ -12,8 +12,44 @@
 //! state when a step fails.
 
 pub use crate::model::{
-    Engine, Formulation, ModelConfig, NodeDeflection, NodeInfo, StartError, State, StepError,
+    Engine, Formulation, ModelConfig, NodeDeflection, NodeInfo, Probe, Quantity, StartError, State,
+    StepError,
 };
+
+/// The range every step's result must stay in: the rig's limits and the
+/// model's validity, checked after each step on the crank speed and the
+/// rod's midspan deflection ([`Probe`]). A step that leaves it ends
+/// [`Simulator::advance`] with [`StepError::OutOfRange`]. Unbounded by
+/// default.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Envelope {
+    /// |φ̇| at most, rad/s.
+    pub max_speed: f64,
+    /// |mid_defl| at most, m.
+    pub max_deflection: f64,
+}
+
+impl Envelope {
+    /// No bounds: no step is checked.
+    pub const UNBOUNDED: Envelope = Envelope {
+        max_speed: f64::INFINITY,
+        max_deflection: f64::INFINITY,
+    };
+
+    /// The first quantity of `p` beyond its bound, with the bound (a NaN
+    /// is beyond any bound).
+    pub fn breach(&self, p: Probe) -> Option<(Quantity, f64, f64)> {
+        // Written so that a NaN is beyond.
+        let within = |v: f64, bound: f64| v.abs() <= bound;
+        if !within(p.omega, self.max_speed) {
+            Some((Quantity::CrankSpeed, p.omega, self.max_speed))
+        } else if !within(p.mid_defl, self.max_deflection) {
+            Some((Quantity::MidDeflection, p.mid_defl, self.max_deflection))
+        } else {
+            None
+        }
+    }
+}
 
 /// Counters, for tests and diagnostics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -34,6 +70,9 @@ pub struct Simulator {
     step: u64,
     state: State,
     counters: Counters,
+    envelope: Envelope,
+    /// Whether any bound of `envelope` is finite (else no step is checked).
+    bounded: bool,
 }
 
 impl Simulator {
@@ -73,6 +112,8 @@ impl Simulator {
             step: 0,
             state,
             counters: Counters::default(),
+            envelope: Envelope::UNBOUNDED,
+            bounded: false,
         };
         sim.publish();
         Ok(sim)
@@ -88,6 +129,18 @@ impl Simulator {
         self.counters = Counters::default();
         self.publish();
         Ok(())
+    }
+
+    /// Holds every step's result within `envelope` from now on (also
+    /// across resets).
+    pub fn set_envelope(&mut self, envelope: Envelope) {
+        self.envelope = envelope;
+        self.bounded = envelope != Envelope::UNBOUNDED;
+    }
+
+    /// The range every step is held within.
+    pub fn envelope(&self) -> Envelope {
+        self.envelope
     }
 
     /// The configuration.
@@ -141,7 +194,9 @@ impl Simulator {
     ///
     /// # Errors
     /// [`StepError`] at the first step that fails; the state is then the
-    /// one after the last good step.
+    /// one after the last good step. [`StepError::OutOfRange`] at the
+    /// first step that leaves the [`Envelope`]: that step is committed, and
+    /// the state is the one it left.
     pub fn advance(&mut self, steps: u64, command: f64) -> Result<&State, StepError> {
         if !command.is_finite() {
             self.counters.failures += 1;
@@ -160,6 +215,18 @@ impl Simulator {
             self.step += 1;
             self.counters.steps += 1;
             done += 1;
+            if self.bounded {
+                if let Some((quantity, value, bound)) = self.envelope.breach(self.engine.probe()) {
+                    self.counters.failures += 1;
+                    result = Err(StepError::OutOfRange {
+                        time,
+                        quantity,
+                        value,
+                        bound,
+                    });
+                    break;
+                }
+            }
         }
         if done > 0 {
             self.publish();
@@ -172,5 +239,90 @@ impl Simulator {
         self.state.step = self.step;
         self.state.time = self.step as f64 * self.dt;
         self.engine.fill(&mut self.state);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's law spins the crank up from rest (KED). A speed bound
+    /// between two steps' speeds stops `advance` at the first step beyond it,
+    /// committed, and names the quantity, its value, the bound and the
+    /// time; stepping one by one without the bound finds the same step.
+    #[test]
+    fn a_step_beyond_the_envelope_ends_advance_there() {
+        let cfg = ModelConfig::paper_max_stiffness();
+        let mut free = Simulator::new(&cfg).unwrap();
+        let mut speeds = Vec::new();
+        for _ in 0..20_000 {
+            speeds.push(free.step(0.0).unwrap().omega);
+        }
+        // A bound halfway between the speeds of steps 12 344 and 12 345
+        // (counted from 1); the first step beyond it.
+        let bound = 0.5 * (speeds[12_343] + speeds[12_344]);
+        let k = 1 + speeds.iter().position(|w| w.abs() > bound).unwrap();
+        let mut sim = Simulator::new(&cfg).unwrap();
+        sim.set_envelope(Envelope {
+            max_speed: bound,
+            max_deflection: f64::INFINITY,
+        });
+        let e = sim.advance(20_000, 0.0).unwrap_err();
+        match e {
+            StepError::OutOfRange {
+                time,
+                quantity,
+                value,
+                bound: b,
+            } => {
+                assert_eq!(quantity, Quantity::CrankSpeed);
+                assert_eq!(value, speeds[k - 1]);
+                assert_eq!(b, bound);
+                assert_eq!(time, k as f64 * cfg.dt);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(sim.state().step, k as u64, "the step beyond is committed");
+        assert_eq!(sim.state().omega, speeds[k - 1]);
+        assert_eq!(sim.counters().failures, 1);
+        let text = e.to_string();
+        assert!(text.starts_with("crank speed "), "{text}");
+    }
+
+    /// The deflection bound: the first step whose |mid_defl| passes it,
+    /// with the same bits as the outputs' mid_defl (the probe is the
+    /// outputs' formula); an unbounded run is untouched.
+    #[test]
+    fn the_deflection_bound_uses_the_outputs_midspan_deflection() {
+        for cfg in [
+            ModelConfig::paper_max_stiffness(),
+            ModelConfig::paper_max_stiffness()
+                .edited(|r| r.formulation = crate::model::FormulationKind::Coupled)
+                .unwrap(),
+        ] {
+            let mut free = Simulator::new(&cfg).unwrap();
+            let mut defl = Vec::new();
+            for _ in 0..3000 {
+                defl.push(free.step(0.0).unwrap().mid_defl.abs());
+            }
+            let peak = defl.iter().cloned().fold(0.0, f64::max);
+            let first = defl.iter().position(|&d| d > 0.5 * peak).unwrap();
+            let mut sim = Simulator::new(&cfg).unwrap();
+            sim.set_envelope(Envelope {
+                max_speed: f64::INFINITY,
+                max_deflection: 0.5 * peak,
+            });
+            let e = sim.advance(3000, 0.0).unwrap_err();
+            let StepError::OutOfRange {
+                quantity, value, ..
+            } = e
+            else {
+                panic!("{e:?}")
+            };
+            assert_eq!(quantity, Quantity::MidDeflection);
+            assert_eq!(value.abs(), defl[first]);
+            assert_eq!(sim.state().step, first as u64 + 1);
+            assert_eq!(sim.state().mid_defl.abs().to_bits(), defl[first].to_bits());
+        }
     }
 }

@@ -21,7 +21,7 @@ use super::{Coupled, Options, Part, THETA_AGE};
 use crate::fem::band::NotPositiveDefinite;
 use crate::fem::mesh::Link;
 use crate::model::state::{NodeDeflection, NodeInfo, State};
-use crate::model::{Formulation, ModelConfig, StartError, StepError};
+use crate::model::{Formulation, ModelConfig, Probe, StartError, StepError};
 use crate::solver::newmark::{Newmark, StepFailure};
 
 impl Coupled {
@@ -476,11 +476,18 @@ impl Formulation for Coupled {
                 }
             }
         }
+        s.mid_defl = self.probe().mid_defl;
+    }
+
+    fn probe(&self) -> Probe {
         // The chord frame: the midspan node's transverse coordinate is
         // its deflection from the chord A–B.
         let b = &self.rod.body;
         let mid = b.coord[3 * (b.elements / 2) + 1];
-        s.mid_defl = self.rod.coords(&self.z)[mid];
+        Probe {
+            omega: self.zd[0],
+            mid_defl: self.rod.coords(&self.z)[mid],
+        }
     }
 
     fn dof_names(&self) -> &[String] {

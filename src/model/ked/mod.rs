@@ -21,7 +21,7 @@ pub mod step;
 
 use super::config::ModelConfig;
 use super::state::{NodeDeflection, NodeInfo, State};
-use super::{Formulation, StartError, StepError};
+use super::{Formulation, Probe, StartError, StepError};
 use crate::fem::band::SymBand;
 use crate::fem::mesh::{Link, LinkField, Mesh, MeshFrame, MeshSpec, FIXED};
 use crate::fem::system::Rayleigh;
@@ -313,13 +313,30 @@ impl Formulation for Ked {
                 transverse: -sn * u + c * w,
             };
         }
+        s.mid_defl = self.probe().mid_defl;
+    }
+
+    fn probe(&self) -> Probe {
+        let p = &self.motion.pose;
+        let x = self.elastic.x();
+        let get = |d: usize| if d == FIXED { 0.0 } else { x[d] };
+        let mesh = self.model.mesh();
+        // A rod node's deflection across the rod, as `fill` forms it.
+        let transverse = |node: usize| {
+            let dofs = mesh.nodes()[node].dofs;
+            let (u, w) = (get(dofs[0]), get(dofs[1]));
+            -p.sin_psi * u + p.cos_psi * w
+        };
         let (a, mid, b) = (
-            s.nodes[mesh.rod_start()],
-            s.nodes[mesh.rod_midspan()],
-            s.nodes[mesh.rod_end()],
+            transverse(mesh.rod_start()),
+            transverse(mesh.rod_midspan()),
+            transverse(mesh.rod_end()),
         );
-        // The chord A–B at midspan is the mean of the end deflections.
-        s.mid_defl = mid.transverse - 0.5 * (a.transverse + b.transverse);
+        Probe {
+            omega: self.motion.omega,
+            // The chord A–B at midspan is the mean of the end deflections.
+            mid_defl: mid - 0.5 * (a + b),
+        }
     }
 
     fn dof_names(&self) -> &[String] {
