@@ -13,6 +13,7 @@ use std::process::Command;
 
 use common::{python, repo};
 use flexcrank::model::{FormulationKind, ModelConfig};
+use flexcrank::sim::{Envelope, Quantity, StepError};
 use flexcrank::Simulator;
 
 /// (t, phi, mid_defl) rows of a CSV with a header naming them.
@@ -27,6 +28,25 @@ fn columns(text: &str) -> Vec<(f64, f64, f64)> {
             (v[t], v[p], v[d])
         })
         .collect()
+}
+
+/// The CSV of benches/peers/exudyn_slider_crank.py run with `args`.
+fn exudyn(args: &[&str]) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("exudyn.csv");
+    let o = Command::new(python())
+        .arg(repo().join("benches/peers/exudyn_slider_crank.py"))
+        .args(args)
+        .arg("--output")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "exudyn: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    std::fs::read_to_string(&csv).unwrap()
 }
 
 /// Every millisecond for 2 s.
@@ -66,20 +86,7 @@ fn distance(run: &[(f64, f64, f64)], reference: &[(f64, f64, f64)]) -> [f64; 4] 
 #[test]
 #[ignore = "needs Exudyn in the peers' venv that tests/run prepares (tests/setup-ros)"]
 fn coupled_is_closer_to_exudyn_than_ked() {
-    let dir = tempfile::tempdir().unwrap();
-    let csv = dir.path().join("exudyn.csv");
-    let o = Command::new(python())
-        .arg(repo().join("benches/peers/exudyn_slider_crank.py"))
-        .args(["--elements", "8", "--duration", "2", "--output"])
-        .arg(&csv)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "exudyn: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let reference = columns(&std::fs::read_to_string(&csv).unwrap());
+    let reference = columns(&exudyn(&["--elements", "8", "--duration", "2"]));
     assert_eq!(reference.len(), 2001);
     for (a, b) in reference.iter().zip(ours(FormulationKind::Ked).iter()) {
         assert!((a.0 - b.0).abs() < 1e-9, "sample times {} {}", a.0, b.0);
@@ -105,4 +112,125 @@ fn coupled_is_closer_to_exudyn_than_ked() {
         assert!(3.0 * c < *k, "coupled {coupled:?} vs KED {ked:?}");
     }
     assert!(coupled[2] < 0.01 && coupled[3] < 0.03, "{coupled:?}");
+}
+
+/// The saturated controller's case against the referee: a constant
+/// 2 N·m (config/hil.yaml's max_torque) from rest on the paper's
+/// mechanism, the coupled model at n_rod = 8 held to the small-strain
+/// bound (1 % of the rod) as `node.validity: trip` holds it, against
+/// Exudyn's geometrically exact rod (generalized-α in Newmark form,
+/// relative tolerance 1e-7, absolute 1e-9 N), every 1 ms.
+///
+/// The rod starts to whip past 200 rad/s, near the crank speed where
+/// twelve revolutions fit in two periods of its first mode (2·1495/12 ≈
+/// 250 rad/s), and both codes, each converged in step and mesh (measured:
+/// halving Δt or doubling the elements moves neither by more than 2 % of
+/// the peak deflection), then part in the whip's phase: the agreement
+/// holds in the deflection up to ~0.9 mm and in the crank speed a while
+/// longer. Measured: up to 0.18 s (0.9 mm) the deflection within 2.4 %
+/// of its peak and ω within 0.05 %; up to 0.25 s ω within 1.3 %; up to
+/// the bound ω within 5.8 %, where it swings by ±50 rad/s within 5 ms
+/// and a phase apart of a fraction of a millisecond is that much;
+/// flexcrank passes the bound at 0.2926 s, Exudyn at 0.308 s. The bounds
+/// leave room for Exudyn's tolerance: 3 % and 0.5 % to 0.18 s, 2 % in ω
+/// to 0.25 s, 10 % to the bound, and the two crossings within 30 ms.
+#[test]
+#[ignore = "needs Exudyn in the peers' venv that tests/run prepares (tests/setup-ros)"]
+fn a_saturated_run_follows_exudyn_to_the_small_strain_bound() {
+    let text = exudyn(&[
+        "--elements",
+        "8",
+        "--duration",
+        "0.33",
+        "--mt0",
+        "2",
+        "--mt1",
+        "0",
+        "--rel-tol",
+        "1e-7",
+        "--abs-tol",
+        "1e-9",
+    ]);
+    let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let (ct, cw, cd) = (col("t"), col("omega"), col("mid_defl"));
+    let reference: Vec<[f64; 3]> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            [v[ct], v[cw], v[cd]]
+        })
+        .collect();
+    let bound = 0.01 * 0.4;
+    let exudyn_crossing = reference
+        .iter()
+        .find(|r| r[2].abs() > bound)
+        .expect("Exudyn's rod passes the bound too")[0];
+
+    let cfg = ModelConfig::paper_max_stiffness()
+        .edited(|r| {
+            r.mesh.n_rod = 8;
+            r.formulation = FormulationKind::Coupled;
+            r.torque.mt0 = 2.0;
+            r.torque.mt1 = 0.0;
+        })
+        .unwrap();
+    let mut sim = Simulator::new(&cfg).unwrap();
+    sim.set_envelope(Envelope {
+        max_speed: f64::INFINITY,
+        max_deflection: bound,
+    });
+    let mut ours = vec![[0.0, 0.0, 0.0]];
+    let stop = loop {
+        match sim.advance(100, 0.0) {
+            Ok(s) => ours.push([s.time, s.omega, s.mid_defl]),
+            Err(e) => break e,
+        }
+        assert!(ours.len() < reference.len(), "no trip within the run");
+    };
+    let StepError::OutOfRange {
+        time,
+        quantity: Quantity::MidDeflection,
+        ..
+    } = stop
+    else {
+        panic!("a clean trip at the bound, not {stop}")
+    };
+    // Largest differences over the first n samples, relative to Exudyn's
+    // peaks there: (ω, mid_defl).
+    let within = |n: usize| {
+        let peak = |k: usize| {
+            reference[..n]
+                .iter()
+                .map(|r| r[k].abs())
+                .fold(0.0, f64::max)
+        };
+        let diff = |k: usize| {
+            ours[..n]
+                .iter()
+                .zip(&reference[..n])
+                .map(|(a, b)| (a[k] - b[k]).abs())
+                .fold(0.0, f64::max)
+        };
+        for (a, b) in ours[..n].iter().zip(&reference[..n]) {
+            assert!((a[0] - b[0]).abs() < 1e-9, "sample times {} {}", a[0], b[0]);
+        }
+        (diff(1) / peak(1), diff(2) / peak(2))
+    };
+    let (w_early, d_early) = within(181);
+    let (w_whip, _) = within(251);
+    let (w_all, _) = within(ours.len());
+    eprintln!(
+        "constant 2 N·m against Exudyn: to 0.18 s ω {w_early:.2e}, mid_defl {d_early:.2e} of \
+         the peak; to 0.25 s ω {w_whip:.2e}; to the bound (flexcrank {time} s, Exudyn \
+         {exudyn_crossing} s) ω {w_all:.2e}"
+    );
+    assert!(d_early < 0.03 && w_early < 0.005, "{d_early} {w_early}");
+    assert!(w_whip < 0.02, "{w_whip}");
+    assert!(w_all < 0.1, "{w_all}");
+    assert!(
+        (time - exudyn_crossing).abs() < 0.03,
+        "{time} {exudyn_crossing}"
+    );
 }

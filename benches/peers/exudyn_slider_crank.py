@@ -39,7 +39,8 @@ Model
   last node position by an ObjectJointRevolute2D; its y coordinate is held at 0 by an
   ObjectConnectorCoordinate against ground (the guide line y = 0). No gravity, no
   friction.
-* Drive torque M_t = 0.1 + 0.1 sin(phi) N m on the crank. Exudyn's symbolic
+* Drive torque M_t = 0.1 + 0.1 sin(phi) N m on the crank (the paper's eq. 13;
+  --mt0 and --mt1 set another law, e.g. --mt0 2 --mt1 0 for a constant 2 N m). Exudyn's symbolic
   (C++ expression-tree) user functions cannot read the state inside a load, so the
   torque is applied as the spring force of an ObjectConnectorCoordinateSpringDamperExt
   between a ground coordinate and the crank's rotation coordinate, with a symbolic
@@ -311,12 +312,15 @@ def rigid_reference(t_end, h):
 
 
 def main():
+    global MT0, MT1
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--elements", type=int, default=8, help="rod elements (even)")
     ap.add_argument("--duration", type=float, default=1.0, help="simulated time (s)")
     ap.add_argument("--output", default=None, help="CSV file, one row every 1 ms")
     ap.add_argument("--h", type=float, default=1e-5, help="time step (s), must divide 1 ms")
     ap.add_argument("--stiff-factor", type=float, default=1.0, help="multiplies the rod's E")
+    ap.add_argument("--mt0", type=float, default=MT0, help="torque law M_t = mt0 + mt1 sin(phi): mt0 (N m)")
+    ap.add_argument("--mt1", type=float, default=MT1, help="torque law: mt1 (N m)")
     ap.add_argument("--torque", choices=["symbolic", "python", "python-connector"], default="symbolic")
     ap.add_argument("--constraints", choices=["index2", "index3"], default="index2")
     ap.add_argument("--newton", choices=["modified", "full"], default="modified")
@@ -331,6 +335,7 @@ def main():
         ap.error("--elements must be even (a node at midspan)")
     if abs(SAMPLE / a.h - round(SAMPLE / a.h)) > 1e-9:
         ap.error("--h must divide 1 ms")
+    MT0, MT1 = a.mt0, a.mt1
 
     if a.fast:
         sys.exudynFast = True
