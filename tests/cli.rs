@@ -629,3 +629,85 @@ fn the_yield_trip_comes_at_the_strain_computed_by_hand() {
         t_full[first]
     );
 }
+
+/// `flexcrank stability`: the map over three speeds around the unstable
+/// speed of a heavy slider (src/study/stability.rs checks the verdicts
+/// against the time simulation): the CSV holds one row per speed with the
+/// verdicts, the figure is written as PNG and SVG, and the unstable
+/// region is printed. Bad ranges are refused, exit 2, naming the flag.
+#[test]
+fn stability_writes_the_map_and_names_the_unstable_speeds() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(preset("hil.yaml"))
+        .unwrap()
+        .replacen("mass: 0.2 ", "mass: 1.5 ", 1);
+    let cfg = dir.path().join("heavy.yaml");
+    std::fs::write(&cfg, text).unwrap();
+    let cfg_s = cfg.display().to_string();
+    let out = dir.path().join("map");
+    let out_s = out.display().to_string();
+    let o = flexcrank(&[
+        "stability",
+        "--config",
+        &cfg_s,
+        "--speed",
+        "175:225:3",
+        "--out",
+        &out_s,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("unstable from 200 to 200 rad/s"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(out.join("stability.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 3, "{csv}");
+    let verdicts: Vec<&str> = rows.iter().map(|r| *r.last().unwrap()).collect();
+    assert_eq!(verdicts, ["false", "true", "false"], "{csv}");
+    for r in &rows {
+        assert_eq!(r[1], "1.5");
+        let mu: f64 = r[2].parse().unwrap();
+        assert!(mu > 0.0 && mu.is_finite(), "{r:?}");
+    }
+    for ext in ["png", "svg"] {
+        let f = out.join(format!("stability.{ext}"));
+        assert!(
+            std::fs::metadata(&f).unwrap().len() > 1000,
+            "{}",
+            f.display()
+        );
+    }
+    for (speed, what) in [
+        ("3:2:4", "B must not be below A"),
+        ("1:2:0", "at least 1"),
+        ("a:2:3", "not a finite number"),
+    ] {
+        let o = flexcrank(&[
+            "stability",
+            "--config",
+            &cfg_s,
+            "--speed",
+            speed,
+            "--out",
+            &out_s,
+        ]);
+        assert_failed(&o, 2, what);
+        assert!(stderr(&o).contains("--speed"), "{}", stderr(&o));
+    }
+    let o = flexcrank(&[
+        "stability",
+        "--config",
+        &cfg_s,
+        "--speed",
+        "0:100:3",
+        "--out",
+        &out_s,
+    ]);
+    assert_failed(&o, 2, "must be positive");
+}

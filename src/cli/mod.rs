@@ -15,6 +15,7 @@ mod paper;
 mod plot;
 mod section;
 mod simulate;
+mod stability;
 mod table;
 mod tolerance;
 mod urdf;
@@ -61,6 +62,7 @@ enum Command {
     Section(section::Args),
     Paper(paper::Args),
     Tolerance(tolerance::Args),
+    Stability(stability::Args),
     Replay(bag::ReplayArgs),
     Bag(bag::BagArgs),
     Urdf(urdf::Args),
@@ -85,6 +87,7 @@ pub fn run() -> ExitCode {
         Some(Command::Section(a)) => section::run(a),
         Some(Command::Paper(a)) => paper::run(a),
         Some(Command::Tolerance(a)) => tolerance::run(a),
+        Some(Command::Stability(a)) => stability::run(a),
         Some(Command::Replay(a)) => bag::replay(a),
         Some(Command::Bag(a)) => bag::run(a),
         Some(Command::Urdf(a)) => urdf::run(a),

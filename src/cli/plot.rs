@@ -184,12 +184,156 @@ fn draw_hist<DB: DrawingBackend>(
     root.present()
 }
 
+/// A stability map: the largest Floquet multiplier over crank speed (one
+/// slider mass: a line, the unstable speeds shaded) or over crank speed
+/// and slider mass (cells, the unstable ones red); NaN marks a speed
+/// beyond the model (grey).
+pub struct StabilityFigure<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// Crank speeds, rad/s, increasing.
+    pub speeds: &'a [f64],
+    /// Slider masses, kg, increasing.
+    pub masses: &'a [f64],
+    /// The largest |μ|, one row per mass, one value per speed.
+    pub values: &'a [Vec<f64>],
+}
+
+/// The half-way points around each of `xs` (the cells a grid point owns).
+fn cell_edges(xs: &[f64]) -> Vec<(f64, f64)> {
+    let half = |i: usize, j: usize| 0.5 * (xs[i] + xs[j]);
+    let pad = if xs.len() > 1 {
+        0.5 * (xs[1] - xs[0])
+    } else {
+        0.5 * xs[0].abs().max(1.0)
+    };
+    (0..xs.len())
+        .map(|i| {
+            let lo = if i == 0 { xs[0] - pad } else { half(i - 1, i) };
+            let hi = if i + 1 == xs.len() {
+                xs[i]
+                    + if xs.len() > 1 {
+                        0.5 * (xs[i] - xs[i - 1])
+                    } else {
+                        pad
+                    }
+            } else {
+                half(i, i + 1)
+            };
+            (lo, hi)
+        })
+        .collect()
+}
+
+fn draw_stability<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    fig: &StabilityFigure,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    root.fill(&WHITE)?;
+    let xe = cell_edges(fig.speeds);
+    let (x0, x1) = (xe[0].0, xe[xe.len() - 1].1);
+    let unstable = |v: f64| v > 1.0 + 1e-6;
+    if fig.masses.len() == 1 {
+        let row = &fig.values[0];
+        let finite = row.iter().copied().filter(|v| v.is_finite());
+        let lo = finite.clone().fold(f64::INFINITY, f64::min).min(1.0);
+        let hi = finite.fold(f64::NEG_INFINITY, f64::max).max(1.0);
+        let pad = 0.05 * (hi - lo).max(1e-9);
+        let (y0, y1) = (lo - pad, hi + pad);
+        let mut chart = ChartBuilder::on(root)
+            .caption(fig.title, ("sans-serif", 24))
+            .margin(20)
+            .x_label_area_size(55)
+            .y_label_area_size(100)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc("crank speed, rad/s")
+            .y_desc("largest |μ|")
+            .label_style(("sans-serif", 18))
+            .axis_desc_style(("sans-serif", 20))
+            .draw()?;
+        chart.draw_series(
+            row.iter()
+                .zip(&xe)
+                .filter(|(v, _)| unstable(**v))
+                .map(|(_, &(a, b))| Rectangle::new([(a, y0), (b, y1)], RED.mix(0.25).filled())),
+        )?;
+        chart.draw_series(LineSeries::new(
+            [(x0, 1.0), (x1, 1.0)],
+            BLACK.mix(0.6).stroke_width(1),
+        ))?;
+        // Speeds beyond the model (NaN) in grey, the line broken there.
+        chart.draw_series(
+            row.iter()
+                .zip(&xe)
+                .filter(|(v, _)| v.is_nan())
+                .map(|(_, &(a, b))| Rectangle::new([(a, y0), (b, y1)], BLACK.mix(0.15).filled())),
+        )?;
+        let mut run = Vec::new();
+        for (&x, &v) in fig.speeds.iter().zip(row) {
+            if v.is_finite() {
+                run.push((x, v));
+            } else if !run.is_empty() {
+                chart.draw_series(LineSeries::new(
+                    std::mem::take(&mut run),
+                    BLUE.stroke_width(2),
+                ))?;
+            }
+        }
+        chart.draw_series(LineSeries::new(run, BLUE.stroke_width(2)))?;
+        return root.present();
+    }
+    let ye = cell_edges(fig.masses);
+    let (y0, y1) = (ye[0].0, ye[ye.len() - 1].1);
+    let mut chart = ChartBuilder::on(root)
+        .caption(fig.title, ("sans-serif", 24))
+        .margin(20)
+        .x_label_area_size(55)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc("crank speed, rad/s")
+        .y_desc("slider mass, kg")
+        .label_style(("sans-serif", 18))
+        .axis_desc_style(("sans-serif", 20))
+        .draw()?;
+    // Stable cells in blues by how fast their vibrations decay (|μ| from
+    // the grid's smallest to 1), unstable ones red.
+    let low = fig
+        .values
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min)
+        .min(1.0 - 1e-9);
+    for (row, &(ya, yb)) in fig.values.iter().zip(&ye) {
+        chart.draw_series(row.iter().zip(&xe).map(|(&v, &(xa, xb))| {
+            let color = if v.is_nan() {
+                BLACK.mix(0.15)
+            } else if unstable(v) {
+                RED.mix(0.85)
+            } else {
+                let f = ((v - low) / (1.0 - low)).clamp(0.0, 1.0);
+                let c = (255.0 * (1.0 - 0.7 * f)) as u8;
+                RGBColor(c, c, 255).mix(1.0)
+            };
+            Rectangle::new([(xa, ya), (xb, yb)], color.filled())
+        }))?;
+    }
+    root.present()
+}
+
 /// What a figure draws.
 pub enum Figure<'a> {
     /// Lines.
     Lines(LineFigure<'a>),
     /// A histogram.
     Hist(HistFigure<'a>),
+    /// A stability map.
+    Stability(StabilityFigure<'a>),
 }
 
 /// Writes `<stem>.png` and `<stem>.svg`; returns their paths.
@@ -205,6 +349,7 @@ pub fn save(stem: &Path, fig: &Figure) -> anyhow::Result<Vec<PathBuf>> {
         match fig {
             Figure::Lines(f) => draw_lines(&root, f),
             Figure::Hist(f) => draw_hist(&root, f),
+            Figure::Stability(f) => draw_stability(&root, f),
         }
         .map_err(|e| anyhow!("cannot draw {}: {e}", png.display()))?;
     }
@@ -216,6 +361,7 @@ pub fn save(stem: &Path, fig: &Figure) -> anyhow::Result<Vec<PathBuf>> {
         match fig {
             Figure::Lines(f) => draw_lines(&root, f),
             Figure::Hist(f) => draw_hist(&root, f),
+            Figure::Stability(f) => draw_stability(&root, f),
         }
         .map_err(|e| anyhow!("cannot draw {}: {e}", svg.display()))?;
     }

@@ -28,6 +28,14 @@ pub enum StartError {
     /// definite (impossible for a checked config; reported, not assumed).
     #[error("the initial mass matrix is not positive definite")]
     Mass(#[source] NotPositiveDefinite),
+    /// A start state has the wrong number of values.
+    #[error("a start state needs {expected} values per vector, not {got}")]
+    Shape {
+        /// One per elastic coordinate.
+        expected: usize,
+        /// What was given.
+        got: usize,
+    },
 }
 
 /// Why a step could not be taken. The formulation's state is unchanged.

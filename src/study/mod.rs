@@ -1,9 +1,11 @@
 //! Studies on top of the simulator: the paper's Table 1 recomputed
-//! ([`paper`]), single runs summarised (here), and Monte-Carlo sampling of
-//! the rod's tolerance band ([`tolerance`]). No I/O: the command line
+//! ([`paper`]), single runs summarised (here), Monte-Carlo sampling of
+//! the rod's tolerance band ([`tolerance`]), and the rod's stability over
+//! crank speed ([`stability`]). No I/O: the command line
 //! writes the files.
 
 pub mod paper;
+pub mod stability;
 pub mod tolerance;
 
 use crate::model::{modal_analysis, ModelConfig, StartError, State, StepError};

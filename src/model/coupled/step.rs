@@ -128,6 +128,95 @@ impl Coupled {
         Ok(c)
     }
 
+    /// Starts again from the configured crank state (or the drive's) with
+    /// the elastic coordinates and rates `q`, `qd` (z's order without φ)
+    /// instead of rest, at consistent accelerations: what a Floquet
+    /// analysis perturbs. Allocates (a start, not a step).
+    ///
+    /// # Errors
+    /// As [`Coupled::new`]; [`StartError::Shape`] if `q` or `qd` is not
+    /// one value per elastic coordinate.
+    pub fn start_at(&mut self, q: &[f64], qd: &[f64]) -> Result<(), StartError> {
+        let m = self.z.len() - 1;
+        if q.len() != m || qd.len() != m {
+            return Err(StartError::Shape {
+                expected: m,
+                got: q.len().max(qd.len()),
+            });
+        }
+        self.start(Some((q, qd)))
+    }
+
+    fn start(&mut self, elastic: Option<(&[f64], &[f64])>) -> Result<(), StartError> {
+        let n = self.z.len();
+        self.z.fill(0.0);
+        self.zd.fill(0.0);
+        self.zdd.fill(0.0);
+        self.z[0] = self.initial.0;
+        self.zd[0] = self.initial.1;
+        if let Some((q, qd)) = elastic {
+            self.z[1..].copy_from_slice(q);
+            self.zd[1..].copy_from_slice(qd);
+        }
+        self.command = 0.0;
+        self.time = 0.0;
+        self.theta = 1.0;
+        self.theta_age = 0;
+        self.iterations_taken = 0;
+        if let Some(drive) = &self.options.drive {
+            let (p, w, _) = drive(0.0);
+            self.z[0] = p;
+            self.zd[0] = w;
+        }
+        // Consistent initial accelerations: M̂ z̈ = −res(z, ż, 0).
+        let m = self.mass_matrix().map_err(|_| {
+            StartError::Mass(NotPositiveDefinite {
+                row: 0,
+                pivot: f64::NAN,
+            })
+        })?;
+        self.zdd.fill(0.0);
+        self.residual(Which::Committed, 0.0).map_err(|_| {
+            StartError::Mass(NotPositiveDefinite {
+                row: 0,
+                pivot: f64::NAN,
+            })
+        })?;
+        let mut rhs = DVector::from_iterator(n, self.res.iter().map(|v| -v));
+        let singular = StartError::Mass(NotPositiveDefinite { row: 0, pivot: 0.0 });
+        match &self.options.drive {
+            None => {
+                let a = m.cholesky().ok_or(singular)?.solve(&rhs);
+                self.zdd.copy_from_slice(a.as_slice());
+            }
+            Some(drive) => {
+                // φ̈ imposed: the other accelerations from the rest of the
+                // system, with the imposed one's inertia moved to the right.
+                let a0 = drive(0.0).2;
+                for i in 0..n {
+                    rhs[i] -= m[(i, 0)] * a0;
+                }
+                let sub = m.view((1, 1), (n - 1, n - 1)).into_owned();
+                let rest = DVector::from_iterator(n - 1, rhs.iter().skip(1).copied());
+                let a = sub.cholesky().ok_or(singular)?.solve(&rest);
+                self.zdd[0] = a0;
+                self.zdd[1..].copy_from_slice(a.as_slice());
+            }
+        }
+        // At the start, the extrapolation has one point: hold it.
+        self.zdd_prev.copy_from_slice(&self.zdd);
+        self.zdd_prev2.copy_from_slice(&self.zdd);
+        self.ringing.reset(&self.zdd);
+        self.angle = Angle::new(self.z[0]);
+        self.committed_hub().map_err(|_| {
+            StartError::Mass(NotPositiveDefinite {
+                row: 0,
+                pivot: f64::NAN,
+            })
+        })?;
+        Ok(())
+    }
+
     /// Their accelerations.
     pub fn accelerations(&self) -> &[f64] {
         &self.zdd
@@ -225,69 +314,7 @@ fn names(crank: &Body, rod: &Body, config: &ModelConfig) -> (Vec<String>, Vec<No
 
 impl Formulation for Coupled {
     fn reset(&mut self) -> Result<(), StartError> {
-        let n = self.z.len();
-        self.z.fill(0.0);
-        self.zd.fill(0.0);
-        self.zdd.fill(0.0);
-        self.z[0] = self.initial.0;
-        self.zd[0] = self.initial.1;
-        self.command = 0.0;
-        self.time = 0.0;
-        self.theta = 1.0;
-        self.theta_age = 0;
-        self.iterations_taken = 0;
-        if let Some(drive) = &self.options.drive {
-            let (p, w, _) = drive(0.0);
-            self.z[0] = p;
-            self.zd[0] = w;
-        }
-        // Consistent initial accelerations: M̂ z̈ = −res(z, ż, 0).
-        let m = self.mass_matrix().map_err(|_| {
-            StartError::Mass(NotPositiveDefinite {
-                row: 0,
-                pivot: f64::NAN,
-            })
-        })?;
-        self.zdd.fill(0.0);
-        self.residual(Which::Committed, 0.0).map_err(|_| {
-            StartError::Mass(NotPositiveDefinite {
-                row: 0,
-                pivot: f64::NAN,
-            })
-        })?;
-        let mut rhs = DVector::from_iterator(n, self.res.iter().map(|v| -v));
-        let singular = StartError::Mass(NotPositiveDefinite { row: 0, pivot: 0.0 });
-        match &self.options.drive {
-            None => {
-                let a = m.cholesky().ok_or(singular)?.solve(&rhs);
-                self.zdd.copy_from_slice(a.as_slice());
-            }
-            Some(drive) => {
-                // φ̈ imposed: the other accelerations from the rest of the
-                // system, with the imposed one's inertia moved to the right.
-                let a0 = drive(0.0).2;
-                for i in 0..n {
-                    rhs[i] -= m[(i, 0)] * a0;
-                }
-                let sub = m.view((1, 1), (n - 1, n - 1)).into_owned();
-                let rest = DVector::from_iterator(n - 1, rhs.iter().skip(1).copied());
-                let a = sub.cholesky().ok_or(singular)?.solve(&rest);
-                self.zdd[0] = a0;
-                self.zdd[1..].copy_from_slice(a.as_slice());
-            }
-        }
-        // At the start, the extrapolation has one point: hold it.
-        self.zdd_prev.copy_from_slice(&self.zdd);
-        self.zdd_prev2.copy_from_slice(&self.zdd);
-        self.ringing.reset(&self.zdd);
-        self.angle = Angle::new(self.z[0]);
-        self.committed_hub().map_err(|_| {
-            StartError::Mass(NotPositiveDefinite {
-                row: 0,
-                pivot: f64::NAN,
-            })
-        })?;
-        Ok(())
+        self.start(None)
     }
 
     fn step(&mut self, time: f64, command: f64) -> Result<(), StepError> {

@@ -164,6 +164,26 @@ impl KedModel {
         natural_modes(&m, &k)
     }
 
+    /// The rod's midspan deflection from its chord A–B, m, of the global
+    /// elastic displacements `x` at `pose` (the outputs' `mid_defl`).
+    pub fn mid_deflection(&self, pose: &Pose, x: &[f64]) -> f64 {
+        let get = |d: usize| if d == FIXED { 0.0 } else { x[d] };
+        let mesh = &self.mesh;
+        // A rod node's deflection across the rod, as `fill` forms it.
+        let transverse = |node: usize| {
+            let dofs = mesh.nodes()[node].dofs;
+            let (u, w) = (get(dofs[0]), get(dofs[1]));
+            -pose.sin_psi * u + pose.cos_psi * w
+        };
+        let (a, mid, b) = (
+            transverse(mesh.rod_start()),
+            transverse(mesh.rod_midspan()),
+            transverse(mesh.rod_end()),
+        );
+        // The chord A–B at midspan is the mean of the end deflections.
+        mid - 0.5 * (a + b)
+    }
+
     /// The rigid motion at (φ, φ̇) under a supplied torque.
     pub fn motion(&self, phi: f64, omega: f64, command: f64) -> Motion {
         let pose = self.mechanism.pose(phi);
@@ -317,25 +337,11 @@ impl Formulation for Ked {
     }
 
     fn probe(&self) -> Probe {
-        let p = &self.motion.pose;
-        let x = self.elastic.x();
-        let get = |d: usize| if d == FIXED { 0.0 } else { x[d] };
-        let mesh = self.model.mesh();
-        // A rod node's deflection across the rod, as `fill` forms it.
-        let transverse = |node: usize| {
-            let dofs = mesh.nodes()[node].dofs;
-            let (u, w) = (get(dofs[0]), get(dofs[1]));
-            -p.sin_psi * u + p.cos_psi * w
-        };
-        let (a, mid, b) = (
-            transverse(mesh.rod_start()),
-            transverse(mesh.rod_midspan()),
-            transverse(mesh.rod_end()),
-        );
         Probe {
             omega: self.motion.omega,
-            // The chord A–B at midspan is the mean of the end deflections.
-            mid_defl: mid - 0.5 * (a + b),
+            mid_defl: self
+                .model
+                .mid_deflection(&self.motion.pose, self.elastic.x()),
         }
     }
 

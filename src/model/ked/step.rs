@@ -136,6 +136,35 @@ impl CondensedKed {
     ) -> Result<(), crate::fem::band::NotPositiveDefinite> {
         self.x.fill(0.0);
         self.v.fill(0.0);
+        self.accelerate(mesh, sys)
+    }
+
+    /// Sets x and v (global DOFs, [`Mesh`] order) and the consistent
+    /// acceleration M a = f − C v − K x of `sys` there (allocates: a
+    /// start, not a step).
+    ///
+    /// # Errors
+    /// If M is not positive definite.
+    ///
+    /// # Panics
+    /// If `x` or `v` is not one value per DOF.
+    pub fn start_at(
+        &mut self,
+        mesh: &Mesh,
+        sys: &impl LinearSystem,
+        x: &[f64],
+        v: &[f64],
+    ) -> Result<(), crate::fem::band::NotPositiveDefinite> {
+        self.x.copy_from_slice(x);
+        self.v.copy_from_slice(v);
+        self.accelerate(mesh, sys)
+    }
+
+    fn accelerate(
+        &mut self,
+        mesh: &Mesh,
+        sys: &impl LinearSystem,
+    ) -> Result<(), crate::fem::band::NotPositiveDefinite> {
         let mut m = mesh.new_band();
         sys.residual(&self.x, &self.v, self.damping, &mut self.a);
         sys.effective_matrix(1.0, 0.0, &mut m);
