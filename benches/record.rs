@@ -22,11 +22,7 @@ use flexcrank::{ModelConfig, Simulator, State, TorqueSource};
 fn record(c: &mut Criterion) {
     let cfg = ModelConfig::paper_max_stiffness();
     let mut sim = Simulator::new(&cfg).expect("paper config");
-    let cx = StateContext {
-        dof_names: sim.dof_names().to_vec(),
-        nodes: sim.node_info().to_vec(),
-        source: TorqueSource::Command,
-    };
+    let cx = StateContext::of(&sim, TorqueSource::Command);
     let names = Names::new("flexcrank", &RosArgs::default());
     let steps_per_tick = 100;
     let states: Vec<State> = (0..2_000)

@@ -5,6 +5,7 @@
 //! reader and the messages, so it sits above all three.
 
 use crate::bag::{BagError, BagReader};
+use crate::model::strength::Strength;
 use crate::ros::msgs::{decode, CdrError, MechanismState};
 use crate::sim::{ModelConfig, Simulator, StartError, StepError};
 
@@ -74,6 +75,7 @@ pub enum ReplayError {
 /// decoded, or the solver fails.
 pub fn replay(bag: BagReader, config: &ModelConfig) -> Result<ReplayReport, ReplayError> {
     let mut sim = Simulator::new(config)?;
+    let strength = Strength::new(sim.config(), sim.node_info());
     let mut states = 0;
     let mut resets = 0;
     let mut bag = bag;
@@ -83,8 +85,7 @@ pub fn replay(bag: BagReader, config: &ModelConfig) -> Result<ReplayReport, Repl
             continue;
         }
         let index = states;
-        let rec: MechanismState =
-            decode(&m.data).map_err(|source| ReplayError::Decode { index, source })?;
+        let rec = decode_state(&m.data).map_err(|source| ReplayError::Decode { index, source })?;
         if rec.solver_status != MechanismState::STATUS_RUNNING {
             // A tripped or paused state does not advance.
             continue;
@@ -101,7 +102,7 @@ pub fn replay(bag: BagReader, config: &ModelConfig) -> Result<ReplayReport, Repl
             });
         }
         states += 1;
-        if let Some(divergence) = compare(&rec, &sim) {
+        if let Some(divergence) = compare(&rec, &sim, &strength) {
             return Ok(ReplayReport {
                 states,
                 resets,
@@ -119,9 +120,24 @@ pub fn replay(bag: BagReader, config: &ModelConfig) -> Result<ReplayReport, Repl
     })
 }
 
+/// A recorded MechanismState. A bag of flexcrank 0.1 holds them without
+/// the trailing `yield_margin`; such a sample decodes with that field's
+/// bytes taken as all ones, a NaN whatever the alignment padding before
+/// it (up to 7 bytes), which `compare` passes over.
+fn decode_state(data: &[u8]) -> Result<MechanismState, CdrError> {
+    decode(data).or_else(|e| {
+        let mut padded = data.to_vec();
+        padded.extend_from_slice(&[0xff; 16]);
+        decode::<MechanismState>(&padded)
+            .ok()
+            .filter(|m| m.yield_margin.is_nan())
+            .ok_or(e)
+    })
+}
+
 /// The first quantity whose bits differ between a recorded state and the
 /// simulator's.
-fn compare(rec: &MechanismState, sim: &Simulator) -> Option<Divergence> {
+fn compare(rec: &MechanismState, sim: &Simulator, strength: &Strength) -> Option<Divergence> {
     let s = sim.state();
     let mut pairs = vec![
         ("crank_angle".to_string(), rec.crank_angle, s.phi),
@@ -140,6 +156,14 @@ fn compare(rec: &MechanismState, sim: &Simulator) -> Option<Divergence> {
         ("torque".to_string(), rec.torque, s.torque),
         ("mid_defl".to_string(), rec.mid_defl, s.mid_defl),
     ];
+    // Recorded since flexcrank 0.2 (NaN in an older bag).
+    if !rec.yield_margin.is_nan() {
+        pairs.push((
+            "yield_margin".to_string(),
+            rec.yield_margin,
+            strength.peak(s).margin(),
+        ));
+    }
     for (i, (a, b)) in rec.dof_values.iter().zip(&s.elastic).enumerate() {
         let name = rec
             .dof_names
@@ -164,4 +188,55 @@ fn compare(rec: &MechanismState, sim: &Simulator) -> Option<Divergence> {
             recorded,
             replayed,
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::msgs::encode;
+
+    /// A sample of flexcrank 0.1's MechanismState ends at
+    /// `status_message`: it is the new layout's bytes less the trailing
+    /// yield_margin (8 bytes) and less the alignment padding before it
+    /// (zeros). Every such cut, for strings that leave each padding from 0
+    /// to 7 bytes, decodes to the same fields with a NaN margin; the new
+    /// layout decodes as it is; a cut into the string does not decode.
+    #[test]
+    fn a_state_without_the_yield_margin_still_decodes() {
+        for message in ["", "a", "ab", "abc", "abcd", "abcde", "abcdef", "abcdefg"] {
+            let m = MechanismState {
+                step: 7,
+                crank_speed: 12.5,
+                dof_names: vec!["u2".into()],
+                dof_values: vec![1e-6],
+                status_message: message.into(),
+                yield_margin: 0.75,
+                ..MechanismState::default()
+            };
+            let bytes = encode(&m).unwrap();
+            assert_eq!(decode_state(&bytes).unwrap(), m);
+            let margin_at = bytes.len() - 8;
+            // The padding: zeros before the margin, short of the string's
+            // own terminating zero (the last of the run, kept).
+            let zeros = bytes[..margin_at]
+                .iter()
+                .rev()
+                .take_while(|&&b| b == 0)
+                .count();
+            let padding = zeros.saturating_sub(1).min(7);
+            for cut in 0..=padding {
+                let got = decode_state(&bytes[..margin_at - cut]).unwrap();
+                assert!(got.yield_margin.is_nan(), "{message:?}, cut {cut}");
+                let restored = MechanismState {
+                    yield_margin: m.yield_margin,
+                    ..got
+                };
+                assert_eq!(restored, m, "{message:?}, cut {cut}");
+            }
+            assert!(
+                decode_state(&bytes[..margin_at - padding - 2]).is_err(),
+                "{message:?}"
+            );
+        }
+    }
 }

@@ -316,6 +316,7 @@ fn mechanism_state_matches_msg_dir() {
         mid_defl: -5e-7,
         solver_status: MechanismState::STATUS_TRIPPED,
         status_message: "overspeed".into(),
+        yield_margin: 0.625,
     };
     check(&m, fields("flexcrank_msgs/MechanismState", &mut cache));
     // The constants agree with the .msg file.

@@ -675,7 +675,20 @@ async fn saturated_controller_trips_at_the_models_edge() {
         assert!(m.dof_values.iter().all(|v| v.is_finite()), "{m:?}");
         assert!(m.crank_speed.abs() <= max_speed, "{}", m.crank_speed);
         assert!(m.mid_defl.abs() <= bound, "{}", m.mid_defl);
+        // Short of yield: the rod trips on its small-strain bound first.
+        assert!(
+            m.yield_margin > 0.0 && m.yield_margin <= 1.0,
+            "{}",
+            m.yield_margin
+        );
     }
+    // The margin falls as the rod bends: the whip's published states of
+    // up to 3 mm strain the rod to more than 40 % of its yield strain
+    // (measured: least margin 0.41; 0.6 leaves room for the tick ends
+    // the whip's ringing happens to sample).
+    let least = good.iter().map(|m| m.yield_margin).fold(1.0, f64::min);
+    eprintln!("least yield margin before the trip {least:.3}");
+    assert!(least < 0.6, "{least}");
     assert!(joints > good.len() / 2, "{joints} joint_states");
     eprintln!(
         "tripped after {} states, at {:.3} rad/s and {:.3} mm: {}",

@@ -28,3 +28,5 @@ NodeDeflection[] nodes         # crank nodes, then rod nodes
 float64 mid_defl               # m, rod midspan deflection relative to the chord A-B, along n
 uint8 solver_status            # STATUS_*
 string status_message          # why, when tripped
+float64 yield_margin           # 1 - outer-fibre strain / yield strain of the link nearest its yield:
+                               #   1 at rest, 0 at yield (the node trips there)

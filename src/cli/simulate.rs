@@ -91,11 +91,7 @@ impl SimBag {
             w,
             every: params.node.steps_per_tick(),
             topics,
-            cx: StateContext {
-                dof_names: sim.dof_names().to_vec(),
-                nodes: sim.node_info().to_vec(),
-                source: params.model.torque.source,
-            },
+            cx: StateContext::of(sim, params.model.torque.source),
             visuals: Visuals::new(params, sim.node_info()),
         }))
     }

@@ -4,6 +4,7 @@
 use super::msgs::{Header, JointState, MechanismState, NodeDeflection, Time};
 use super::ticker::Status;
 use crate::fem::mesh::Link;
+use crate::model::strength::Strength;
 use crate::model::{NodeInfo, State, TorqueSource};
 
 /// The joints of the URDF, in joint_states order.
@@ -131,6 +132,20 @@ pub struct StateContext {
     pub nodes: Vec<NodeInfo>,
     /// The configured torque source.
     pub source: TorqueSource,
+    /// The links' yield check, for `yield_margin`.
+    pub strength: Strength,
+}
+
+impl StateContext {
+    /// The context of `sim`'s states under the torque source `source`.
+    pub fn of(sim: &crate::sim::Simulator, source: TorqueSource) -> Self {
+        StateContext {
+            dof_names: sim.dof_names().to_vec(),
+            nodes: sim.node_info().to_vec(),
+            source,
+            strength: Strength::new(sim.config(), sim.node_info()),
+        }
+    }
 }
 
 /// flexcrank_msgs/MechanismState of a state.
@@ -182,6 +197,7 @@ pub fn mechanism_state(
             Status::Tripped => MechanismState::STATUS_TRIPPED,
         },
         status_message: message.to_string(),
+        yield_margin: cx.strength.peak(st).margin(),
     }
 }
 

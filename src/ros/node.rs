@@ -220,11 +220,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         control: ctl_rx,
         output: out_tx,
     };
-    let cx = StateContext {
-        dof_names: sim.dof_names().to_vec(),
-        nodes: sim.node_info().to_vec(),
-        source: params.model.torque.source,
-    };
+    let cx = StateContext::of(&sim, params.model.torque.source);
     let visuals = Visuals::new(&params, sim.node_info());
     let ticker_nc = nc.clone();
     let ticker = create(

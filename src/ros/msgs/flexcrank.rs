@@ -67,6 +67,9 @@ pub struct MechanismState {
     pub solver_status: u8,
     /// Why, when tripped.
     pub status_message: String,
+    /// 1 − outer-fibre strain / yield strain of the link nearest its
+    /// yield: 1 at rest, 0 at yield (`model::strength`).
+    pub yield_margin: f64,
 }
 impl Message for MechanismState {}
 
@@ -81,6 +84,7 @@ impl MechanismState {
     pub const STATUS_RUNNING: u8 = 0;
     /// solver_status: paused by ~/pause.
     pub const STATUS_PAUSED: u8 = 1;
-    /// solver_status: tripped (overspeed or solver error), waiting for ~/reset.
+    /// solver_status: tripped (at an edge of the model or the rig, or a
+    /// solver error), waiting for ~/reset.
     pub const STATUS_TRIPPED: u8 = 2;
 }
