@@ -147,7 +147,7 @@ def torque(phi):
     return MT0 + MT1 * math.sin(phi)
 
 
-def build(exu, n_el, stiff_factor, torque_mode):
+def build(exu, n_el, stiff_factor, torque_mode, speed=None, ramp=0.02, slider_mass=None):
     """Builds the model; returns (SC, mbs, sensors dict, keep-alive list)."""
     import exudyn.itemInterface as ii
     from exudyn.advancedUtilities import CreateSymbolicUserFunction
@@ -186,14 +186,26 @@ def build(exu, n_el, stiff_factor, torque_mode):
 
     # slider: point mass on the guide y = 0, pinned to the rod's end
     n_slider = mbs.AddNode(ii.NodePoint2D(referenceCoordinates=[R + L, 0]))
-    mbs.AddObject(ii.ObjectMassPoint2D(nodeNumber=n_slider, mass=M_SLIDER))
+    mbs.AddObject(ii.ObjectMassPoint2D(nodeNumber=n_slider,
+                                       mass=M_SLIDER if slider_mass is None else slider_mass))
     m_slider = mbs.AddMarker(ii.MarkerNodePosition(nodeNumber=n_slider))
     mbs.AddObject(ii.ObjectJointRevolute2D(markerNumbers=[m_rod_B, m_slider]))
     m_slider_y = mbs.AddMarker(ii.MarkerNodeCoordinate(nodeNumber=n_slider, coordinate=1))
     mbs.AddObject(ii.ObjectConnectorCoordinate(markerNumbers=[m_ground_coord, m_slider_y]))
 
-    # drive torque M_t = 0.1 + 0.1 sin(phi)
-    if torque_mode == "python":
+    # drive: the crank's speed held (--speed: ramped from rest to W over
+    # --ramp s, then constant, as a velocity-level coordinate constraint),
+    # or the torque M_t = mt0 + mt1 sin(phi)
+    if speed is not None:
+        m_phi = mbs.AddMarker(ii.MarkerNodeCoordinate(nodeNumber=n_crank, coordinate=2))
+
+        def speed_uf(mbs_, t, itemNumber, lOffset):
+            return speed * min(1.0, t / ramp) if ramp > 0 else speed
+        keep.append(speed_uf)
+        mbs.AddObject(ii.ObjectConnectorCoordinate(
+            markerNumbers=[m_ground_coord, m_phi], velocityLevel=True,
+            offsetUserFunction_t=speed_uf))
+    elif torque_mode == "python":
         m_crank_rigid = mbs.AddMarker(ii.MarkerNodeRigid(nodeNumber=n_crank))
         coords = exu.OutputVariableType.Coordinates
 
@@ -321,6 +333,10 @@ def main():
     ap.add_argument("--stiff-factor", type=float, default=1.0, help="multiplies the rod's E")
     ap.add_argument("--mt0", type=float, default=MT0, help="torque law M_t = mt0 + mt1 sin(phi): mt0 (N m)")
     ap.add_argument("--mt1", type=float, default=MT1, help="torque law: mt1 (N m)")
+    ap.add_argument("--speed", type=float, default=None,
+                    help="hold the crank at this speed (rad/s) instead of driving it by the torque law")
+    ap.add_argument("--ramp", type=float, default=0.02, help="with --speed: time to reach it from rest (s)")
+    ap.add_argument("--slider-mass", type=float, default=None, help="slider mass (kg), default the paper's")
     ap.add_argument("--torque", choices=["symbolic", "python", "python-connector"], default="symbolic")
     ap.add_argument("--constraints", choices=["index2", "index3"], default="index2")
     ap.add_argument("--newton", choices=["modified", "full"], default="modified")
@@ -342,7 +358,8 @@ def main():
     import numpy as np
     import exudyn as exu
 
-    SC, mbs, sensors, keep = build(exu, a.elements, a.stiff_factor, a.torque)
+    SC, mbs, sensors, keep = build(exu, a.elements, a.stiff_factor, a.torque,
+                                   a.speed, a.ramp, a.slider_mass)
     s = settings(exu, a)
     t0 = time.perf_counter()
     exu.SolveDynamic(mbs, s)
