@@ -640,7 +640,7 @@ fn stability_writes_the_map_and_names_the_unstable_speeds() {
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(preset("hil.yaml"))
         .unwrap()
-        .replacen("mass: 0.2 ", "mass: 1.5 ", 1);
+        .replacen("mass: 0.2 ", "mass: 1.8 ", 1);
     let cfg = dir.path().join("heavy.yaml");
     std::fs::write(&cfg, text).unwrap();
     let cfg_s = cfg.display().to_string();
@@ -651,14 +651,14 @@ fn stability_writes_the_map_and_names_the_unstable_speeds() {
         "--config",
         &cfg_s,
         "--speed",
-        "175:225:3",
+        "220:240:3",
         "--out",
         &out_s,
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
-        stdout.contains("unstable from 200 to 200 rad/s"),
+        stdout.contains("unstable from 240 to 240 rad/s"),
         "{stdout}"
     );
     let csv = std::fs::read_to_string(out.join("stability.csv")).unwrap();
@@ -669,9 +669,9 @@ fn stability_writes_the_map_and_names_the_unstable_speeds() {
         .collect();
     assert_eq!(rows.len(), 3, "{csv}");
     let verdicts: Vec<&str> = rows.iter().map(|r| *r.last().unwrap()).collect();
-    assert_eq!(verdicts, ["false", "true", "false"], "{csv}");
+    assert_eq!(verdicts, ["false", "false", "true"], "{csv}");
     for r in &rows {
-        assert_eq!(r[1], "1.5");
+        assert_eq!(r[1], "1.8");
         let mu: f64 = r[2].parse().unwrap();
         assert!(mu > 0.0 && mu.is_finite(), "{r:?}");
     }

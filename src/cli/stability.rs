@@ -90,6 +90,8 @@ impl Grid {
         let last = (self.count - 1) as f64;
         (0..self.count)
             .map(|k| (self.from * (last - k as f64) + self.to * k as f64) / last)
+            // 12 significant digits: 1.4, not 1.4000000000000001.
+            .map(|x: f64| format!("{x:.11e}").parse().unwrap_or(x))
             .collect()
     }
 }

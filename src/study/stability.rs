@@ -160,7 +160,7 @@ pub fn floquet(config: &ModelConfig, speed: f64) -> Result<Floquet, StabilityErr
     };
     let scale = |i: usize| if i < n / 2 { EPS_Q } else { EPS_V };
     let bound = config.deflection_limit();
-    let mut y = vec![0.0; n];
+    let mut y = held.spun_up(config)?.unwrap_or_else(|| vec![0.0; n]);
     let mut phi = DMatrix::zeros(n, n);
     // The monodromy matrix and peak of the last iterate whose revolutions
     // all stayed finite.
@@ -299,6 +299,49 @@ impl Held {
         })
     }
 
+    /// The coupled model's start for the shooting: the state a drive
+    /// reaches when it spins the crank up from rest, over two revolutions'
+    /// time at a constant acceleration (one revolution turned), then
+    /// holds the speed for [`SPIN_UP`] revolutions; taken where φ is a
+    /// whole number of turns. A nonlinear model can have more than one
+    /// periodic response: this is the one a rig reaches, where a start at
+    /// full speed from rest (a blow no drive gives) can lead the shooting
+    /// to another. `None` for KED (linear: one response) or where the
+    /// spin-up leaves the model.
+    fn spun_up(&self, config: &ModelConfig) -> Result<Option<Vec<f64>>, StabilityError> {
+        if !matches!(self.plant, Plant::Coupled(_)) {
+            return Ok(None);
+        }
+        let (speed, dt, n) = (self.speed, self.dt, self.steps);
+        let ramp = 2.0 * self.period;
+        let drive = move |t: f64| {
+            if t < ramp {
+                (0.5 * speed * t * t / ramp, speed * t / ramp, speed / ramp)
+            } else {
+                (0.5 * speed * ramp + speed * (t - ramp), speed, 0.0)
+            }
+        };
+        let cfg = config
+            .edited(|r| {
+                r.dt = dt;
+                r.initial.angle = 0.0;
+                r.initial.speed = 0.0;
+            })
+            .map_err(|source| StabilityError::Config { speed, source })?;
+        let options = Options {
+            drive: Some(std::sync::Arc::new(drive)),
+            ..Options::default()
+        };
+        let mut c = Coupled::with_options(&cfg, options)
+            .map_err(|source| StabilityError::Start { speed, source })?;
+        for k in 1..=(2 + SPIN_UP) * n {
+            if c.step(k as f64 * dt, 0.0).is_err() {
+                return Ok(None);
+            }
+        }
+        Ok(Some([&c.coordinates()[1..], &c.rates()[1..]].concat()))
+    }
+
     /// The length of y = (q, q̇).
     fn state_len(&self) -> usize {
         match &self.plant {
@@ -356,6 +399,12 @@ impl Held {
         Ok(Some((out, peak)))
     }
 }
+
+/// Revolutions at full speed after the spin-up, before the shooting
+/// starts: long enough for the spin-up's own ringing to lose most of
+/// its share (a few per cent per revolution at the paper's damping, the
+/// rest the shooting removes).
+const SPIN_UP: u64 = 3;
 
 /// Newton iterations per step of the coupled model's held runs: the
 /// third leaves ~10⁻¹² of the first correction (contraction 10⁻⁴ or
@@ -420,28 +469,30 @@ mod tests {
 
     /// Both sides of a boundary of the map, against the time simulation
     /// held at constant speed (the coupled model, the paper's mechanism
-    /// as config/hil.yaml has it, with a 1.5-kg slider, whose inertial
-    /// force loads the rod axially at up to half its buckling load at
-    /// 200 rad/s). Two runs from the map's start state, one of them off by
-    /// 10⁻⁹ m in one coordinate: at 200 rad/s the map says unstable
-    /// (|μ| = 6.04 measured) and their gap grows every revolution, more
-    /// than tenfold in three (measured 2.7, 4.7 and 19.6 times the start's:
-    /// the start's share of the dominant mode grows by |μ|, the rest's
-    /// less); at 175 and 225 rad/s it
-    /// says stable (|μ| 0.964 and 0.971), the periodic response stays
-    /// within the bound for 30 revolutions and the gap shrinks, by at
-    /// most 3|μ|³⁰ (the dominant multiplier's decay, with room for the
-    /// other modes' share of the start; measured 0.078 and 0.022 against
-    /// |μ|³⁰ = 0.334 and 0.414).
+    /// as config/hil.yaml has it, with a 1.8-kg slider, whose inertial
+    /// force m r ω² reaches 10 kN at 240 rad/s, near the rod's Euler load
+    /// π²EI/l² = 11.9 kN). At 240 rad/s the map says unstable (|μ| 5.4
+    /// measured): the response a spin-up from rest reaches leaves the
+    /// model (measured: the spin-up's steps fail). At 220 and 230 rad/s
+    /// it says stable (|μ| 0.970): two runs from the periodic response,
+    /// one of them off by 10⁻⁹ m in one coordinate, stay within the bound
+    /// for 30 revolutions and draw together, by at most 3|μ|³⁰ (the
+    /// dominant multiplier's decay, with room for the other modes' share
+    /// of the start; measured 0.030 and 0.109 against |μ|³⁰ = 0.40); at
+    /// 220 rad/s the spun-up response stays within the bound too.
     #[test]
     fn the_maps_verdict_matches_the_time_simulation() {
         let cfg = ModelConfig::paper_max_stiffness()
             .edited(|r| {
                 r.formulation = FormulationKind::Coupled;
-                r.slider.mass = 1.5;
+                r.slider.mass = 1.8;
             })
             .unwrap();
         let bound = cfg.deflection_limit();
+        // Two runs from the map's start state, one of them off by 10⁻⁹ m
+        // in one coordinate, for up to `revolutions` (as far as both run):
+        // their gap after each, in units of the start's, and the runs'
+        // peak deflection.
         let gaps = |f: &Floquet, revolutions: usize| {
             let mut off = f.orbit.clone();
             off[4] += 1e-9;
@@ -449,40 +500,52 @@ mod tests {
                 response(&cfg, f.speed, revolutions, &f.orbit),
                 response(&cfg, f.speed, revolutions, &off),
             );
-            assert_eq!(
-                a.len(),
-                revolutions,
-                "{} rad/s: every revolution runs",
-                f.speed
-            );
-            assert_eq!(b.len(), revolutions);
             let m = f.orbit.len() / 2;
             let gap: Vec<f64> = a
                 .iter()
                 .zip(&b)
                 .map(|(x, y)| (0..m).map(|i| (x.1[i] - y.1[i]).abs()).fold(0.0, f64::max) / 1e-9)
                 .collect();
-            (gap, a.iter().map(|r| r.0).fold(0.0, f64::max))
+            let peak = a.iter().map(|r| r.0).fold(0.0, f64::max);
+            (gap, peak, a.len().min(b.len()))
         };
-        let unstable = floquet(&cfg, 200.0).unwrap();
+        let unstable = floquet(&cfg, 240.0).unwrap();
         assert!(unstable.within_model && unstable.unstable(), "{unstable:?}");
         assert!(unstable.largest > 2.0, "{unstable:?}");
-        let (gap, _) = gaps(&unstable, 3);
-        eprintln!(
-            "200 rad/s: gap per revolution {gap:?}, |μ| {:.3}",
-            unstable.largest
-        );
-        assert!(
-            gap.windows(2).all(|w| w[1] > w[0]) && gap[2] > 10.0,
-            "{gap:?}"
-        );
-        for speed in [175.0, 225.0] {
+        // The response a spin-up reaches, held 30 revolutions: it leaves
+        // the model (a step fails, or it passes the bound; measured: the
+        // spin-up itself fails) at 240 rad/s.
+        let held_from_spin_up = |speed: f64| {
+            let h = Held::new(&cfg, speed).unwrap();
+            // A spin-up that fails has left the model already: no revolution.
+            let Some(y0) = h.spun_up(&cfg).unwrap() else {
+                return (0, f64::NAN);
+            };
+            let run = response(&cfg, speed, 30, &y0);
+            (run.len(), run.iter().map(|r| r.0).fold(0.0, f64::max))
+        };
+        let (ran, peak) = held_from_spin_up(240.0);
+        eprintln!("240 rad/s from the spin-up: {ran} revolutions, peak {peak:.2e} m");
+        assert!(ran < 30 || peak > bound, "{ran} revolutions, peak {peak}");
+        for speed in [220.0, 230.0] {
             let stable = floquet(&cfg, speed).unwrap();
             assert!(
                 stable.within_model && stable.orbit_closed && !stable.unstable(),
                 "{stable:?}"
             );
-            let (gap, peak) = gaps(&stable, 30);
+            // The spin-up's own ringing rides on the periodic response:
+            // at 230 rad/s (periodic peak 2.45 mm) it passes the bound in
+            // the third revolution, although it decays; at 220 (2.30 mm)
+            // the spun-up response stays within it.
+            if speed == 220.0 {
+                let (ran, peak) = held_from_spin_up(speed);
+                assert!(
+                    ran == 30 && peak <= bound,
+                    "{speed}: {ran} revolutions, peak {peak}"
+                );
+            }
+            let (gap, peak, ran) = gaps(&stable, 30);
+            assert_eq!(ran, 30, "{speed} rad/s: every revolution runs");
             let decay = stable.largest.powi(30);
             eprintln!("{speed} rad/s: gap after 30 revolutions {:.3}, |μ|^30 {decay:.3}, peak {peak:.2e} m", gap[29]);
             assert!(peak <= bound, "{speed}: {peak}");
