@@ -61,7 +61,7 @@ fn record(c: &mut Criterion) {
                     let t = stamp(s);
                     let ns = s.step * 10_000;
                     let js = joint_state(s, t);
-                    let ms = mechanism_state(s, Status::Running, "", t, &cx);
+                    let ms = mechanism_state(s, Status::Running, "", 1.0, t, &cx);
                     let cmd = Float64 {
                         data: s.torque_command,
                     };

@@ -96,16 +96,21 @@ impl SimBag {
         }))
     }
 
-    fn tick(&mut self, st: &State) -> anyhow::Result<()> {
+    fn tick(&mut self, st: &State, margin: f64) -> anyhow::Result<()> {
         let stamp = Time::from_seconds(st.time);
         let t = stamp.nanos() as u64;
         let picture = self.visuals.due(st);
         for &(topic, index) in &self.topics {
             let data = match topic {
                 Topic::JointStates => encode(&joint_state(st, stamp))?,
-                Topic::MechanismState => {
-                    encode(&mechanism_state(st, Status::Running, "", stamp, &self.cx))?
-                }
+                Topic::MechanismState => encode(&mechanism_state(
+                    st,
+                    Status::Running,
+                    "",
+                    margin,
+                    stamp,
+                    &self.cx,
+                ))?,
                 Topic::Clock => encode(&Clock { clock: stamp })?,
                 Topic::Tf => encode(&self.visuals.tf(st, stamp))?,
                 Topic::Markers if picture => encode(&self.visuals.markers(st, stamp))?,
@@ -190,7 +195,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         if let Some(b) = &mut bag {
             if n.is_multiple_of(b.every) {
-                b.tick(st)?;
+                b.tick(st, peak.margin())?;
             }
         }
         bar.set(n);

@@ -4,7 +4,6 @@
 use super::msgs::{Header, JointState, MechanismState, NodeDeflection, Time};
 use super::ticker::Status;
 use crate::fem::mesh::Link;
-use crate::model::strength::Strength;
 use crate::model::{NodeInfo, State, TorqueSource};
 
 /// The joints of the URDF, in joint_states order.
@@ -132,8 +131,6 @@ pub struct StateContext {
     pub nodes: Vec<NodeInfo>,
     /// The configured torque source.
     pub source: TorqueSource,
-    /// The links' yield check, for `yield_margin`.
-    pub strength: Strength,
 }
 
 impl StateContext {
@@ -143,16 +140,17 @@ impl StateContext {
             dof_names: sim.dof_names().to_vec(),
             nodes: sim.node_info().to_vec(),
             source,
-            strength: Strength::new(sim.config(), sim.node_info()),
         }
     }
 }
 
-/// flexcrank_msgs/MechanismState of a state.
+/// flexcrank_msgs/MechanismState of a state, with the yield margin its
+/// tick's strength check found (`model::strength`).
 pub fn mechanism_state(
     st: &State,
     status: Status,
     message: &str,
+    yield_margin: f64,
     stamp: Time,
     cx: &StateContext,
 ) -> MechanismState {
@@ -197,7 +195,7 @@ pub fn mechanism_state(
             Status::Tripped => MechanismState::STATUS_TRIPPED,
         },
         status_message: message.to_string(),
-        yield_margin: cx.strength.peak(st).margin(),
+        yield_margin,
     }
 }
 

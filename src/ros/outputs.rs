@@ -60,7 +60,14 @@ impl Outputs {
                     // status and reason, on mechanism_state alone.
                     let st = &snap.state;
                     let stamp = Time::from_seconds(st.time);
-                    let ms = mechanism_state(st, snap.status, &snap.message, stamp, &self.context);
+                    let ms = mechanism_state(
+                        st,
+                        snap.status,
+                        &snap.message,
+                        snap.strength.margin(),
+                        stamp,
+                        &self.context,
+                    );
                     self.record(Topic::MechanismState, wall_ns(), &ms);
                     let _ = self.mechanism_state.publish(ms);
                 }
@@ -68,7 +75,14 @@ impl Outputs {
                     let st = &snap.state;
                     let stamp = Time::from_seconds(st.time);
                     let js = joint_state(st, stamp);
-                    let ms = mechanism_state(st, snap.status, &snap.message, stamp, &self.context);
+                    let ms = mechanism_state(
+                        st,
+                        snap.status,
+                        &snap.message,
+                        snap.strength.margin(),
+                        stamp,
+                        &self.context,
+                    );
                     let now = wall_ns();
                     if let Some(p) = &self.clock {
                         let c = Clock { clock: stamp };

@@ -295,9 +295,9 @@ impl Ticker {
         let go_on = self
             .drive
             .serve(&io.control, &mut io.poll, &io.commands, &mut self.sim);
-        // After a reset the simulator's state is the initial one; while
-        // tripped it is the one that tripped, which is never published.
-        if self.drive.status != Status::Tripped {
+        // After a reset the simulator's state is the initial one (its step
+        // count back to 0); every other state was kept by `tick`.
+        if self.sim.state().step != self.last_good.step && self.drive.status != Status::Tripped {
             self.last_good.clone_from(self.sim.state());
         }
         go_on
