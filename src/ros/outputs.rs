@@ -55,26 +55,9 @@ impl Outputs {
     pub async fn run(mut self, mut from_ticks: tokio::sync::mpsc::Receiver<Output>) {
         while let Some(out) = from_ticks.recv().await {
             match out {
-                Output::Tick(snap) if snap.notice => {
-                    // A trip: the last good state again, with the trip's
-                    // status and reason, on mechanism_state alone.
-                    let st = &snap.state;
-                    let stamp = Time::from_seconds(st.time);
-                    let ms = mechanism_state(
-                        st,
-                        snap.status,
-                        &snap.message,
-                        snap.strength.margin(),
-                        stamp,
-                        &self.context,
-                    );
-                    self.record(Topic::MechanismState, wall_ns(), &ms);
-                    let _ = self.mechanism_state.publish(ms);
-                }
                 Output::Tick(snap) => {
                     let st = &snap.state;
                     let stamp = Time::from_seconds(st.time);
-                    let js = joint_state(st, stamp);
                     let ms = mechanism_state(
                         st,
                         snap.status,
@@ -83,6 +66,14 @@ impl Outputs {
                         stamp,
                         &self.context,
                     );
+                    if snap.notice {
+                        // A trip: the last good state again, with the
+                        // trip's status and reason, on mechanism_state alone.
+                        self.record(Topic::MechanismState, wall_ns(), &ms);
+                        let _ = self.mechanism_state.publish(ms);
+                        continue;
+                    }
+                    let js = joint_state(st, stamp);
                     let now = wall_ns();
                     if let Some(p) = &self.clock {
                         let c = Clock { clock: stamp };
