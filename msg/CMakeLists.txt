@@ -9,6 +9,10 @@ find_package(builtin_interfaces REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/NodeDeflection.msg"
   "msg/MechanismState.msg"
+  "msg/StrainGauge.msg"
+  "msg/RigFault.msg"
+  "srv/InjectFault.srv"
+  "srv/ClearFaults.srv"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

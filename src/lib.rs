@@ -9,7 +9,8 @@
 //!    file, terminal or network I/O, no async, no DDS:
 //!    [`stats`], [`section`] → [`fem`] → [`mechanism`] → [`solver`] →
 //!    [`model`] (the formulations and their checked config) → [`sim`] (the
-//!    facade) → [`study`] (offline studies).
+//!    facade) → [`rig`] (the test rig's instruments: encoder, motor,
+//!    strain gauge, faults) → [`study`] (offline studies).
 //! 2. Storage and wiring — these do I/O: [`files`] (atomic writes) →
 //!    [`bag`] (rosbag2 storage, no ROS types) →
 //!    [`foxglove`](mod@crate::foxglove) (the live view, over the Foxglove
@@ -27,6 +28,7 @@ pub mod foxglove;
 pub mod mechanism;
 pub mod model;
 pub mod replay;
+pub mod rig;
 pub mod ros;
 pub mod scene;
 pub mod section;

@@ -1,16 +1,27 @@
 //! Replaying a bag: the torque commands the node applied, tick by tick
 //! (each recorded mechanism_state carries the command applied during its
-//! tick), run through a fresh simulator; every recorded state is compared
-//! bit for bit with the re-computed one. A use of the simulator, the bag
-//! reader and the messages, so it sits above all three.
+//! tick), and the rig faults injected over its service (rig_faults), run
+//! through a fresh simulator and rig; every recorded state, and every
+//! recorded reading of the rig's instruments (joint_states' crank joint,
+//! strain_gauge), is compared bit for bit with the re-computed one. A use
+//! of the simulator, the rig, the bag reader and the messages, so it sits
+//! above them.
 
 use crate::bag::{BagError, BagReader};
 use crate::model::strength::Strength;
-use crate::ros::msgs::{decode, CdrError, MechanismState};
-use crate::sim::{ModelConfig, Simulator, StartError, StepError};
+use crate::rig::{Channel, Fault, FaultError, Kind, Measurement, Rig};
+use crate::ros::msgs::{decode, CdrError, JointState, MechanismState, RigFault, StrainGauge};
+use crate::ros::params::Params;
+use crate::sim::{Simulator, StartError, StepError};
 
 /// The message type replay reads.
 pub const STATE_TYPE: &str = "flexcrank_msgs/msg/MechanismState";
+/// The rig's fault events.
+pub const FAULT_TYPE: &str = "flexcrank_msgs/msg/RigFault";
+/// The strain gauge's readings.
+pub const GAUGE_TYPE: &str = "flexcrank_msgs/msg/StrainGauge";
+/// joint_states' type (joint_commands has it too: told apart by name).
+pub const JOINT_TYPE: &str = "sensor_msgs/msg/JointState";
 
 /// Where replay and recording first differ.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,6 +43,10 @@ pub struct ReplayReport {
     pub states: usize,
     /// Resets found in the recording (replayed as resets).
     pub resets: usize,
+    /// Recorded instrument readings compared (joint_states, strain_gauge).
+    pub readings: usize,
+    /// Injected faults and clears replayed.
+    pub faults: usize,
     /// The first difference, if any.
     pub divergence: Option<Divergence>,
 }
@@ -46,13 +61,24 @@ pub enum ReplayError {
     #[error("the bag holds no {STATE_TYPE} messages to replay")]
     NoStates,
     /// A message did not decode.
-    #[error("mechanism_state message {index} does not decode")]
+    #[error("{topic} message {index} does not decode")]
     Decode {
-        /// Its position among the states.
+        /// Its topic.
+        topic: String,
+        /// Its position among the messages of the bag.
         index: usize,
         /// Why.
         #[source]
         source: CdrError,
+    },
+    /// A recorded fault is not one the rig knows.
+    #[error("rig_faults message {index} is not a valid fault")]
+    Fault {
+        /// Its position among the messages of the bag.
+        index: usize,
+        /// Why.
+        #[source]
+        source: FaultError,
     },
     /// The simulator cannot start.
     #[error("cannot start the simulator")]
@@ -68,56 +94,183 @@ pub enum ReplayError {
     },
 }
 
-/// Replays the bag read by `bag` with `config`.
+/// The readings recorded for the tick being replayed.
+#[derive(Default)]
+struct Recorded {
+    joints: Option<JointState>,
+    gauge: Option<StrainGauge>,
+}
+
+/// Replays the bag read by `bag` with `params` (the model, the rig, and
+/// the node's tick).
 ///
 /// # Errors
 /// [`ReplayError`] if there is nothing to replay, it cannot be read or
 /// decoded, or the solver fails.
-pub fn replay(bag: BagReader, config: &ModelConfig) -> Result<ReplayReport, ReplayError> {
-    let mut sim = Simulator::new(config)?;
+pub fn replay(bag: BagReader, params: &Params) -> Result<ReplayReport, ReplayError> {
+    let mut sim = Simulator::new(&params.model)?;
+    let per_tick = params.node.steps_per_tick();
+    let mut rig = Rig::new(&params.rig, &sim, per_tick as f64 * sim.dt());
     let strength = Strength::new(sim.config(), sim.node_info());
-    let mut states = 0;
-    let mut resets = 0;
+    let mut report = ReplayReport {
+        states: 0,
+        resets: 0,
+        readings: 0,
+        faults: 0,
+        divergence: None,
+    };
+    let mut recorded = Recorded::default();
     let mut bag = bag;
+    let mut index = 0;
     while let Some(m) = bag.next() {
         let m = m?;
-        if bag.topics()[m.topic].ty != STATE_TYPE {
-            continue;
+        index += 1;
+        let topic = &bag.topics()[m.topic];
+        let fail = |source| ReplayError::Decode {
+            topic: topic.name.clone(),
+            index: index - 1,
+            source,
+        };
+        match topic.ty.as_str() {
+            FAULT_TYPE => {
+                let f: RigFault = decode(&m.data).map_err(fail)?;
+                if replay_fault(&mut rig, &f).map_err(|source| ReplayError::Fault {
+                    index: index - 1,
+                    source,
+                })? {
+                    report.faults += 1;
+                }
+                continue;
+            }
+            JOINT_TYPE if topic.name.rsplit('/').next() == Some("joint_states") => {
+                recorded.joints = Some(decode(&m.data).map_err(fail)?);
+                continue;
+            }
+            GAUGE_TYPE => {
+                recorded.gauge = Some(decode(&m.data).map_err(fail)?);
+                continue;
+            }
+            STATE_TYPE => {}
+            _ => continue,
         }
-        let index = states;
-        let rec = decode_state(&m.data).map_err(|source| ReplayError::Decode { index, source })?;
+        let rec = decode_state(&m.data).map_err(fail)?;
         if rec.solver_status != MechanismState::STATUS_RUNNING {
             // A tripped or paused state does not advance.
             continue;
         }
-        if rec.step < sim.state().step {
+        // Every running state advances at least a step, so one that does
+        // not follows a reset (also a reset after the first tick).
+        if rec.step <= sim.state().step {
             sim.reset()?;
-            resets += 1;
+            rig.reset(sim.state());
+            report.resets += 1;
         }
-        let steps = rec.step - sim.state().step;
-        if let Err(source) = sim.advance(steps, rec.torque_command) {
-            return Err(ReplayError::Step {
-                step: sim.state().step + 1,
-                source,
-            });
+        // Tick by tick, as the node ran (the rig measures at each).
+        while sim.state().step < rec.step {
+            let steps = per_tick.min(rec.step - sim.state().step);
+            match rig.advance(&mut sim, steps, rec.torque_command) {
+                Ok(st) => {
+                    let st = st.clone();
+                    rig.measure(&st);
+                }
+                Err(source) => {
+                    return Err(ReplayError::Step {
+                        step: sim.state().step + 1,
+                        source,
+                    })
+                }
+            }
         }
-        states += 1;
-        if let Some(divergence) = compare(&rec, &sim, &strength) {
-            return Ok(ReplayReport {
-                states,
-                resets,
-                divergence: Some(divergence),
-            });
+        report.states += 1;
+        let seen = std::mem::take(&mut recorded);
+        let divergence = compare(&rec, &sim, &strength)
+            .or_else(|| compare_readings(&rec, &seen, rig.measurement(), &mut report.readings));
+        if divergence.is_some() {
+            report.divergence = divergence;
+            return Ok(report);
         }
     }
-    if states == 0 {
+    if report.states == 0 {
         return Err(ReplayError::NoStates);
     }
-    Ok(ReplayReport {
-        states,
-        resets,
-        divergence: None,
-    })
+    Ok(report)
+}
+
+/// Re-applies a recorded fault event where it came from the service (the
+/// schedule's come from the config): a start is injected, a clear
+/// repeated, for the next tick, as the node did. Whether it did anything.
+fn replay_fault(rig: &mut Rig, f: &RigFault) -> Result<bool, FaultError> {
+    if f.origin != RigFault::ORIGIN_SERVICE && !f.cleared {
+        return Ok(false);
+    }
+    if f.active {
+        let duration = (f.duration > 0.0).then_some(f.duration);
+        let value = Kind::parse(&f.kind)
+            .is_some_and(Kind::takes_value)
+            .then_some(f.value);
+        let fault = Fault::new(&f.channel, &f.kind, 0.0, duration, value)?;
+        // The node had room for it, so has the replay.
+        let _ = rig.inject(fault);
+        Ok(true)
+    } else if f.cleared {
+        rig.clear(Some(Channel::named(&f.channel)?));
+        Ok(true)
+    } else {
+        Ok(false)
+    }
+}
+
+/// The first recorded instrument reading of this tick (stamped as its
+/// state) whose bits differ from the replayed rig's.
+fn compare_readings(
+    rec: &MechanismState,
+    seen: &Recorded,
+    m: &Measurement,
+    count: &mut usize,
+) -> Option<Divergence> {
+    let time = rec.header.stamp.seconds();
+    let at = |q: &str, recorded: f64, replayed: f64| Divergence {
+        time,
+        quantity: q.to_string(),
+        recorded,
+        replayed,
+    };
+    let mut pairs = Vec::new();
+    if let Some(js) = seen
+        .joints
+        .as_ref()
+        .filter(|j| j.header.stamp == rec.header.stamp)
+    {
+        *count += 1;
+        let Some(e) = &m.encoder else {
+            return Some(at(
+                "joint_states published during an encoder dropout",
+                1.0,
+                0.0,
+            ));
+        };
+        let (Some(&p), Some(&v)) = (js.position.first(), js.velocity.first()) else {
+            return Some(at("joint_states without the crank joint", 0.0, 1.0));
+        };
+        pairs.push(("joint_states crank position", p, e.position));
+        pairs.push(("joint_states crank velocity", v, e.velocity));
+    }
+    if let Some(g) = seen
+        .gauge
+        .as_ref()
+        .filter(|g| g.header.stamp == rec.header.stamp)
+    {
+        *count += 1;
+        let Some(r) = &m.gauge else {
+            return Some(at("strain_gauge with no gauge fitted", 1.0, 0.0));
+        };
+        pairs.push(("strain_gauge raw", f64::from(g.raw), f64::from(r.raw)));
+        pairs.push(("strain_gauge strain", g.strain, r.strain));
+    }
+    pairs
+        .into_iter()
+        .find(|(_, a, b)| a.to_bits() != b.to_bits())
+        .map(|(q, a, b)| at(q, a, b))
 }
 
 /// A recorded MechanismState. A bag of flexcrank 0.1 holds them without

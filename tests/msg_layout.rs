@@ -37,8 +37,12 @@ fn msg_path(full: &str) -> PathBuf {
 
 fn srv_part(full: &str, part: usize) -> Vec<Field> {
     let (pkg, ty) = full.split_once('/').unwrap();
-    let text =
-        std::fs::read_to_string(share().join(pkg).join("srv").join(format!("{ty}.srv"))).unwrap();
+    let dir = if pkg == "flexcrank_msgs" {
+        common::repo().join("msg")
+    } else {
+        share().join(pkg)
+    };
+    let text = std::fs::read_to_string(dir.join("srv").join(format!("{ty}.srv"))).unwrap();
     let piece = text.split("---").nth(part).unwrap();
     let mut f = parse(piece, pkg);
     if f.is_empty() {
@@ -336,6 +340,76 @@ fn mechanism_state_matches_msg_dir() {
     }
 }
 
+/// The rig's messages and services (msg/msg, msg/srv): every field set
+/// away from its default, against an encoding from the .msg files.
+#[test]
+#[ignore = "needs the ROS 2 peers that tests/run prepares (tests/setup-ros)"]
+fn rig_messages_match_msg_dir() {
+    let mut cache = HashMap::new();
+    check(
+        &StrainGauge {
+            header: header(),
+            raw: -12_345,
+            voltage: -3.75,
+            strain: -1.5e-3,
+        },
+        fields("flexcrank_msgs/StrainGauge", &mut cache),
+    );
+    check(
+        &RigFault {
+            stamp: Time {
+                sec: 12,
+                nanosec: 500_000_000,
+            },
+            step: 1_250_000,
+            channel: "encoder".into(),
+            kind: "delay".into(),
+            value: 3.0,
+            duration: 0.25,
+            active: true,
+            cleared: true,
+            origin: RigFault::ORIGIN_SERVICE,
+        },
+        fields("flexcrank_msgs/RigFault", &mut cache),
+    );
+    let text = std::fs::read_to_string(msg_path("flexcrank_msgs/RigFault")).unwrap();
+    for (name, value) in [
+        ("ORIGIN_SCHEDULE", RigFault::ORIGIN_SCHEDULE),
+        ("ORIGIN_SERVICE", RigFault::ORIGIN_SERVICE),
+    ] {
+        assert!(text.contains(&format!("uint8 {name}={value}")), "{name}");
+    }
+    check(
+        &InjectFaultRequest {
+            channel: "actuator".into(),
+            kind: "derated".into(),
+            value: 0.5,
+            duration: 1.25,
+        },
+        srv_part("flexcrank_msgs/InjectFault", 0),
+    );
+    check(
+        &InjectFaultResponse {
+            success: true,
+            message: "started".into(),
+        },
+        srv_part("flexcrank_msgs/InjectFault", 1),
+    );
+    check(
+        &ClearFaultsRequest {
+            channel: "strain_gauge".into(),
+        },
+        srv_part("flexcrank_msgs/ClearFaults", 0),
+    );
+    check(
+        &ClearFaultsResponse {
+            success: false,
+            message: "no".into(),
+        },
+        srv_part("flexcrank_msgs/ClearFaults", 1),
+    );
+}
+
 /// A marker with every field set away from its default, so that each
 /// field's place and width shows in the bytes.
 fn full_marker() -> Marker {
@@ -476,6 +550,8 @@ fn type_hashes_equal_those_rosidl_computed() {
         "diagnostic_msgs/msg/DiagnosticArray",
         "flexcrank_msgs/msg/MechanismState",
         "flexcrank_msgs/msg/NodeDeflection",
+        "flexcrank_msgs/msg/StrainGauge",
+        "flexcrank_msgs/msg/RigFault",
         "std_msgs/msg/Header",
         "std_msgs/msg/String",
         "tf2_msgs/msg/TFMessage",

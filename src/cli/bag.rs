@@ -65,7 +65,7 @@ pub struct ReplayArgs {
 pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
     let reader = BagReader::open(&a.bag, false)?;
     let config = match &a.config {
-        Some(p) => load_params(p)?.model,
+        Some(p) => load_params(p)?,
         None => {
             let yaml = reader.config_yaml().ok_or_else(|| {
                 BadInput(format!(
@@ -75,19 +75,29 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
             })?;
             Params::from_yaml(yaml, "flexcrank")
                 .context(BadInput("the config stored in the bag is not valid".into()))?
-                .model
         }
     };
     let report = flexcrank::replay::replay(reader, &config)?;
     match report.divergence {
         None => {
+            let mut notes = Vec::new();
+            if report.resets > 0 {
+                notes.push(format!("{} resets", report.resets));
+            }
+            if report.faults > 0 {
+                notes.push(format!(
+                    "{} injected faults and clears replayed",
+                    report.faults
+                ));
+            }
             println!(
-                "identical: {} recorded states re-computed bit for bit{}",
+                "identical: {} recorded states and {} instrument readings re-computed bit for bit{}",
                 report.states,
-                if report.resets > 0 {
-                    format!(" ({} resets)", report.resets)
-                } else {
+                report.readings,
+                if notes.is_empty() {
                     String::new()
+                } else {
+                    format!(" ({})", notes.join(", "))
                 }
             );
             Ok(())

@@ -6,6 +6,7 @@ use anyhow::Context;
 use flexcrank::bag::BagWriter;
 use flexcrank::fem::mesh::Link;
 use flexcrank::model::strength::Strength;
+use flexcrank::rig::RigConfig;
 use flexcrank::ros::args::{Names, RosArgs};
 use flexcrank::ros::convert::{joint_state, mechanism_state, StateContext};
 use flexcrank::ros::msgs::{encode, Clock, Time};
@@ -71,12 +72,24 @@ struct SimBag {
 impl SimBag {
     fn create(a: &Args, sim: &Simulator, params: &Params) -> anyhow::Result<Option<Self>> {
         let Some(dir) = &a.bag else { return Ok(None) };
-        let mut w = BagWriter::create(dir, a.overwrite, !a.no_compression, &params.to_yaml())?;
+        // The mechanism, not the rig's instruments: the bag holds the
+        // model's values, and its stored config says so (an ideal rig),
+        // so that `replay` compares like with like.
+        if !params.rig.is_ideal() {
+            eprintln!(
+                "flexcrank: note: simulate models the mechanism, not the rig's instruments (rig.*): the bag records the model's values and stores the rig as ideal; record a run of the node for the instruments"
+            );
+        }
+        let stored = Params {
+            rig: RigConfig::default(),
+            ..params.clone()
+        };
+        let mut w = BagWriter::create(dir, a.overwrite, !a.no_compression, &stored.to_yaml())?;
         let names = Names::new("flexcrank", &RosArgs::default());
         let mut topics = Vec::new();
         for spec in TOPICS
             .iter()
-            .filter(|s| s.cadence != Cadence::Events && s.enabled(&params.node))
+            .filter(|s| s.cadence != Cadence::Events && s.enabled(&params.node, &stored.rig))
         {
             let index = w.add_topic(spec.bag_topic(&spec.resolve(&names), params.node.depth()))?;
             topics.push((spec.topic, index));

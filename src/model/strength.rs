@@ -26,7 +26,7 @@
 use std::ops::Range;
 
 use super::config::ModelConfig;
-use super::state::{NodeInfo, State};
+use super::state::{NodeDeflection, NodeInfo, State};
 use crate::fem::beam::curvature_row;
 use crate::fem::mesh::Link;
 use crate::section::Tube;
@@ -132,6 +132,56 @@ impl Strength {
     }
 }
 
+impl Strength {
+    /// The bending strain at arc length `s` along `link`, on the face the
+    /// link's transverse direction n points to (the surface a strain gauge
+    /// is bonded to): ε = −v″(s) D/2, the axial strain left out (a gauge
+    /// bridge that compensates it). At a node between two elements the
+    /// two elements' curvatures are averaged (a gauge's grid spans both).
+    /// `None` if the link is not meshed or `s` is off it.
+    pub fn bending_strain(&self, state: &State, link: Link, s: f64) -> Option<f64> {
+        let l = self.links.iter().find(|l| l.link == link)?;
+        let nodes = &state.nodes[l.nodes.clone()];
+        let elements = nodes.len().checked_sub(1)?;
+        let x = s / l.h;
+        if !(0.0..=elements as f64).contains(&x) {
+            return None;
+        }
+        let curvature = |e: usize, xi: f64| curvature(nodes[e], nodes[e + 1], xi, l.h);
+        // Within round-off of a node: the node.
+        let k = x.round();
+        let kappa = if (x - k).abs() < 1e-9 {
+            let k = k as usize;
+            match (k, k == elements) {
+                (0, _) => curvature(0, 0.0),
+                (_, true) => curvature(k - 1, 1.0),
+                _ => 0.5 * (curvature(k - 1, 1.0) + curvature(k, 0.0)),
+            }
+        } else {
+            let e = (x.floor() as usize).min(elements - 1);
+            curvature(e, x - e as f64)
+        };
+        Some(-kappa * l.half_depth)
+    }
+}
+
+/// The curvature v″ at ξ of the element of length h between nodes a and b.
+fn curvature(a: NodeDeflection, b: NodeDeflection, xi: f64, h: f64) -> f64 {
+    let dofs = [
+        a.axial,
+        a.transverse,
+        a.theta,
+        b.axial,
+        b.transverse,
+        b.theta,
+    ];
+    curvature_row(xi, h)
+        .iter()
+        .zip(&dofs)
+        .map(|(r, d)| r * d)
+        .sum()
+}
+
 impl LinkStrength {
     /// The largest |ε_a| + |v″| D/2 over the element ends of this link.
     fn peak(&self, state: &State) -> StrainPeak {
@@ -145,20 +195,8 @@ impl LinkStrength {
         for (e, pair) in nodes.windows(2).enumerate() {
             let (a, b) = (pair[0], pair[1]);
             let axial = ((b.axial - a.axial) / self.h).abs();
-            let dofs = [
-                a.axial,
-                a.transverse,
-                a.theta,
-                b.axial,
-                b.transverse,
-                b.theta,
-            ];
             for end in [0.0, 1.0] {
-                let k: f64 = curvature_row(end, self.h)
-                    .iter()
-                    .zip(&dofs)
-                    .map(|(r, d)| r * d)
-                    .sum();
+                let k = curvature(a, b, end, self.h);
                 let strain = axial + k.abs() * self.half_depth;
                 // A NaN, once seen, is the peak.
                 if strain.is_nan() || (!best.strain.is_nan() && strain > best.strain) {
@@ -174,7 +212,6 @@ impl LinkStrength {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::state::NodeDeflection;
     use crate::Simulator;
 
     /// A state of the paper's mesh whose rod is bent to a constant
@@ -220,6 +257,41 @@ mod tests {
         assert!((peak.yield_strain - 276e6 / 0.71e11).abs() < 1e-15);
         assert!((peak.margin() - (1.0 - want / peak.yield_strain)).abs() < 1e-9);
         assert!(!peak.yields());
+    }
+
+    /// The gauge's strain on the same constant-curvature state: −κ D/2 at
+    /// every point (the axial part left out), at nodes and between them;
+    /// off the rod, none.
+    #[test]
+    fn bending_strain_is_the_curvature_times_the_fibre_distance() {
+        let cfg = ModelConfig::paper_max_stiffness()
+            .edited(|r| r.mesh.n_rod = 4)
+            .unwrap();
+        let sim = Simulator::new(&cfg).unwrap();
+        let mut st = sim.state().clone();
+        let kappa = 0.02;
+        for (d, info) in st.nodes.iter_mut().zip(sim.node_info()) {
+            if info.link == Link::Rod {
+                let s = info.s;
+                *d = NodeDeflection {
+                    axial: 1e-5 * s,
+                    transverse: 0.5 * kappa * s * s,
+                    theta: kappa * s,
+                    ..NodeDeflection::default()
+                };
+            }
+        }
+        let strength = Strength::new(&cfg, sim.node_info());
+        let (a, i) = (cfg.rod.area, cfg.rod.second_moment);
+        let d = (8.0 * i / a + 2.0 * a / std::f64::consts::PI).sqrt();
+        for s in [0.0, 0.05, 0.1, 0.2, 0.2999, 0.4] {
+            let e = strength.bending_strain(&st, Link::Rod, s).unwrap();
+            assert!(
+                (e + kappa * d / 2.0).abs() < 1e-9 * kappa * d,
+                "at {s}: {e}"
+            );
+        }
+        assert!(strength.bending_strain(&st, Link::Rod, 0.41).is_none());
     }
 
     /// At rest nothing is strained; a NaN in a node yields (no finite

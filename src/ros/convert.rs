@@ -1,10 +1,13 @@
 //! The engine's [`State`] as ROS messages: the joints as ros2_control and
 //! robot_state_publisher expect them, and everything in MechanismState.
 
-use super::msgs::{Header, JointState, MechanismState, NodeDeflection, Time};
+use super::msgs::{
+    Header, JointState, MechanismState, NodeDeflection, RigFault, StrainGauge, Time,
+};
 use super::ticker::Status;
 use crate::fem::mesh::Link;
 use crate::model::{NodeInfo, State, TorqueSource};
+use crate::rig::{EncoderReading, FaultEvent, GaugeReading, Origin};
 
 /// The joints of the URDF, in joint_states order.
 pub const JOINT_NAMES: [&str; 3] = ["crank_joint", "rod_joint", "slider_joint"];
@@ -21,6 +24,52 @@ pub fn joint_state(st: &State, stamp: Time) -> JointState {
         position: vec![st.phi, st.psi - st.phi, st.slider_x],
         velocity: vec![st.omega, st.psi_dot - st.omega, st.slider_v],
         effort: vec![st.torque, 0.0, 0.0],
+    }
+}
+
+/// joint_states as the rig's encoder reads it: the crank joint's position
+/// and velocity are the encoder's (the passive joints carry no sensor on
+/// a rig; they stay the model's).
+pub fn measured_joint_state(st: &State, encoder: &EncoderReading, stamp: Time) -> JointState {
+    let mut js = joint_state(st, stamp);
+    js.position[0] = encoder.position;
+    js.velocity[0] = encoder.velocity;
+    js
+}
+
+/// The strain gauge's reading as its message.
+pub fn strain_gauge(g: &GaugeReading, stamp: Time) -> StrainGauge {
+    StrainGauge {
+        header: Header {
+            stamp,
+            frame_id: String::new(),
+        },
+        raw: g.raw,
+        voltage: g.voltage,
+        strain: g.strain,
+    }
+}
+
+/// A rig fault's start or end as its message.
+pub fn rig_fault(e: &FaultEvent) -> RigFault {
+    let f = &e.fault;
+    RigFault {
+        stamp: Time::from_seconds(e.time),
+        step: e.step,
+        channel: f.channel.as_str().into(),
+        kind: f.kind.as_str().into(),
+        value: f.value,
+        duration: if f.duration.is_finite() && f.duration > 0.0 {
+            f.duration
+        } else {
+            0.0
+        },
+        active: e.started,
+        cleared: e.cleared,
+        origin: match e.origin {
+            Origin::Schedule => RigFault::ORIGIN_SCHEDULE,
+            Origin::Injected => RigFault::ORIGIN_SERVICE,
+        },
     }
 }
 

@@ -46,6 +46,14 @@ pub fn diagnostics(
             DiagnosticStatus::WARN,
             "watchdog: no torque command within command_timeout, command torque is 0".to_string(),
         ),
+        Status::Running if !d.fault_events.is_empty() || !d.faults_active.is_empty() => (
+            DiagnosticStatus::WARN,
+            if d.faults_active.is_empty() {
+                format!("rig faults ended: {}", d.fault_events.join("; "))
+            } else {
+                format!("rig faults active: {}", d.faults_active.join(", "))
+            },
+        ),
         Status::Running if d.large_deflection => (
             DiagnosticStatus::WARN,
             "rod deflection beyond the small-strain range (1 % of the rod length)".to_string(),
@@ -85,6 +93,24 @@ pub fn diagnostics(
         ]
     });
     let strength = strength.into_iter().flatten();
+    let faults = [
+        kv(
+            "rig_faults_active",
+            if d.faults_active.is_empty() {
+                "none".to_string()
+            } else {
+                d.faults_active.join(", ")
+            },
+        ),
+        kv(
+            "rig_fault_events",
+            if d.fault_events.is_empty() {
+                "none".to_string()
+            } else {
+                d.fault_events.join("; ")
+            },
+        ),
+    ];
     DiagnosticArray {
         header: Header {
             stamp: Time::from_seconds(d.sim_time),
@@ -134,6 +160,7 @@ pub fn diagnostics(
             ]
             .into_iter()
             .chain(strength)
+            .chain(faults)
             .chain(bag_values)
             .collect(),
         }],

@@ -29,6 +29,7 @@ use super::topics::{describe, Direction, Topic, TOPICS};
 use super::visuals::{robot_description, Visuals};
 use crate::foxglove::{LiveView, ViewError, ViewSettings};
 use crate::model::StartError;
+use crate::rig::{Channel, Fault, Kind};
 use crate::sim::Simulator;
 
 /// How to start the node.
@@ -185,7 +186,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     let mut node = create_node(&context, &params, &names)?;
     let spinner = create("spinner", node.spinner())?;
     let spin_task = tokio::spawn(spinner.spin());
-    let ends = Endpoints::create(&mut node, &names, &nc)?;
+    let ends = Endpoints::create(&mut node, &names, &params)?;
     log_start(&params, &names, domain_id, localhost_only, &sim, &ends);
     let (recorder, bag_thread) = match &record {
         None => (None, None),
@@ -223,11 +224,12 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     let cx = StateContext::of(&sim, params.model.torque.source);
     let visuals = Visuals::new(&params, sim.node_info());
     let ticker_nc = nc.clone();
+    let ticker_rig = params.rig.clone();
     let ticker = create(
         "tick thread",
         std::thread::Builder::new()
             .name("flexcrank-tick".into())
-            .spawn(move || ticker::run(sim, ticker_nc, io)),
+            .spawn(move || ticker::run(sim, &ticker_rig, ticker_nc, io)),
     )?;
     let last = Arc::new(Mutex::new(None::<Diag>));
     let outputs = Outputs {
@@ -236,6 +238,8 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         clock: ends.clock,
         tf: ends.tf,
         markers: ends.markers,
+        strain_gauge: ends.strain_gauge,
+        rig_faults: ends.rig_faults,
         diagnostics: ends.diagnostics,
         visuals,
         feed,
@@ -247,7 +251,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         last: Arc::clone(&last),
     };
     let pub_task = outputs.run(out_rx);
-    let services = control_services(ends.reset, ends.pause, &ctl_tx);
+    let services = control_services(ends.services, &ctl_tx);
 
     // The loop: until a signal, or a task that ends.
     let work = async {
@@ -405,12 +409,14 @@ fn log_start(
         nc.max_speed
     );
     log::info!(
-        "subscribes {}; publishes {}, keep-last {}; services {} (std_srvs/Trigger), {} (std_srvs/SetBool)",
-        describe(&ends.resolved, nc, Direction::In),
-        describe(&ends.resolved, nc, Direction::Out),
+        "subscribes {}; publishes {}, keep-last {}; services {} (std_srvs/Trigger), {} (std_srvs/SetBool), {} (flexcrank_msgs/InjectFault), {} (flexcrank_msgs/ClearFaults)",
+        describe(&ends.resolved, nc, &params.rig, Direction::In),
+        describe(&ends.resolved, nc, &params.rig, Direction::Out),
         nc.depth(),
         ends.reset_name,
-        ends.pause_name
+        ends.pause_name,
+        ends.inject_name,
+        ends.clear_name
     );
 }
 
@@ -485,12 +491,15 @@ fn command_inputs(
     }
 }
 
-/// `~/reset` and `~/pause`, answered by the tick loop.
-async fn control_services(
-    reset: ros2_client::Server<TriggerRequest, TriggerResponse>,
-    pause: ros2_client::Server<SetBoolRequest, SetBoolResponse>,
-    ctl_tx: &std::sync::mpsc::Sender<Control>,
-) {
+/// `~/reset`, `~/pause`, `~/inject_fault` and `~/clear_faults`, answered
+/// by the tick loop.
+async fn control_services(servers: Servers, ctl_tx: &std::sync::mpsc::Sender<Control>) {
+    let Servers {
+        reset,
+        pause,
+        inject,
+        clear,
+    } = servers;
     let answer = |r: Result<(), String>, ok: &str| match r {
         Ok(()) => TriggerResponse {
             success: true,
@@ -515,10 +524,76 @@ async fn control_services(
             answer(r, if on { "paused" } else { "running" })
         }
     });
+    let ctl_inject = ctl_tx.clone();
+    let inject_task = serve(inject, move |req: InjectFaultRequest| {
+        let tx = ctl_inject.clone();
+        async move {
+            // Checked here, so that a bad request changes nothing; a
+            // duration of 0 is "until cleared", as the .srv says.
+            let duration = (req.duration != 0.0).then_some(req.duration);
+            let value = if req.value.is_nan() {
+                Some(req.value)
+            } else {
+                Kind::parse(&req.kind)
+                    .is_some_and(Kind::takes_value)
+                    .then_some(req.value)
+            };
+            match Fault::new(&req.channel, &req.kind, 0.0, duration, value) {
+                Err(e) => answer(Err(format!("refused: {e}")), ""),
+                Ok(f) => {
+                    let ok = format!(
+                        "{} starts at the next tick{}",
+                        f.name(),
+                        if f.duration.is_finite() {
+                            format!(", for {} s", f.duration)
+                        } else {
+                            ", until cleared".to_string()
+                        }
+                    );
+                    answer(ask(&tx, |r| Control::Inject(f, r)).await, &ok)
+                }
+            }
+        }
+    });
+    let ctl_clear = ctl_tx.clone();
+    let clear_task = serve(clear, move |req: ClearFaultsRequest| {
+        let tx = ctl_clear.clone();
+        async move {
+            let channel = match req.channel.as_str() {
+                "" => None,
+                c => match Channel::parse(c) {
+                    Some(c) => Some(c),
+                    None => {
+                        return answer(
+                            Err(format!(
+                                "refused: channel {c:?}: must be encoder, strain_gauge, actuator or empty (every channel)"
+                            )),
+                            "",
+                        )
+                    }
+                },
+            };
+            let ok = match channel {
+                None => "every active fault ends at the next tick".to_string(),
+                Some(c) => format!("the {} faults end at the next tick", c.as_str()),
+            };
+            answer(ask(&tx, |r| Control::ClearFaults(channel, r)).await, &ok)
+        }
+    });
     tokio::select! {
         _ = reset_task => {},
         _ = pause_task => {},
+        _ = inject_task => {},
+        _ = clear_task => {},
     }
+}
+
+/// The node's service servers.
+struct Servers {
+    reset: ros2_client::Server<TriggerRequest, TriggerResponse>,
+    pause: ros2_client::Server<SetBoolRequest, SetBoolResponse>,
+    inject: ros2_client::Server<InjectFaultRequest, InjectFaultResponse>,
+    clear: ros2_client::Server<ClearFaultsRequest, ClearFaultsResponse>,
 }
 
 /// A status line every 5 s, from the last diagnostics report.
@@ -542,11 +617,12 @@ async fn status_lines(last: Arc<Mutex<Option<Diag>>>) {
     }
 }
 
-/// A std_srvs service server named `full` (reliable, depth 10, as rclcpp's
-/// services default).
+/// A service server of type `package/ty` named `full` (reliable, depth
+/// 10, as rclcpp's services default).
 fn server<Req, Resp>(
     node: &mut ros2_client::Node,
     full: &str,
+    package: &str,
     ty: &str,
 ) -> Result<ros2_client::Server<Req, Resp>, NodeError>
 where
@@ -557,7 +633,7 @@ where
     let r = node.create_server::<Req, Resp>(
         ServiceMapping::Enhanced,
         &name(full)?,
-        &ServiceTypeName::new("std_srvs", ty),
+        &ServiceTypeName::new(package, ty),
         qos.clone(),
         qos,
     );
@@ -576,8 +652,11 @@ struct Endpoints {
     description: ros2_client::Publisher<StringMsg>,
     tf: Option<ros2_client::Publisher<TFMessage>>,
     markers: ros2_client::Publisher<MarkerArray>,
-    reset: ros2_client::Server<TriggerRequest, TriggerResponse>,
-    pause: ros2_client::Server<SetBoolRequest, SetBoolResponse>,
+    strain_gauge: Option<ros2_client::Publisher<StrainGauge>>,
+    rig_faults: ros2_client::Publisher<RigFault>,
+    services: Servers,
+    inject_name: String,
+    clear_name: String,
     reset_name: String,
     pause_name: String,
 }
@@ -588,8 +667,9 @@ impl Endpoints {
     fn create(
         node: &mut ros2_client::Node,
         names: &Names,
-        nc: &NodeConfig,
+        params: &Params,
     ) -> Result<Self, NodeError> {
+        let nc = &params.node;
         let depth = nc.depth();
         let resolved: HashMap<Topic, String> =
             TOPICS.iter().map(|s| (s.topic, s.resolve(names))).collect();
@@ -623,9 +703,23 @@ impl Endpoints {
             None
         };
         let markers = table.publisher(node, Topic::Markers)?;
+        let strain_gauge = if params.rig.strain_gauge.enabled {
+            Some(table.publisher(node, Topic::StrainGauge)?)
+        } else {
+            None
+        };
+        let rig_faults = table.publisher(node, Topic::RigFaults)?;
         let (reset_name, pause_name) = (names.resolve("~/reset"), names.resolve("~/pause"));
-        let reset = server::<TriggerRequest, TriggerResponse>(node, &reset_name, "Trigger")?;
-        let pause = server::<SetBoolRequest, SetBoolResponse>(node, &pause_name, "SetBool")?;
+        let (inject_name, clear_name) = (
+            names.resolve("~/inject_fault"),
+            names.resolve("~/clear_faults"),
+        );
+        let services = Servers {
+            reset: server(node, &reset_name, "std_srvs", "Trigger")?,
+            pause: server(node, &pause_name, "std_srvs", "SetBool")?,
+            inject: server(node, &inject_name, "flexcrank_msgs", "InjectFault")?,
+            clear: server(node, &clear_name, "flexcrank_msgs", "ClearFaults")?,
+        };
         Ok(Endpoints {
             resolved,
             torque_command,
@@ -637,10 +731,13 @@ impl Endpoints {
             description,
             tf,
             markers,
-            reset,
-            pause,
+            strain_gauge,
+            rig_faults,
+            services,
             reset_name,
             pause_name,
+            inject_name,
+            clear_name,
         })
     }
 }

@@ -5,10 +5,13 @@
 
 use std::sync::{Arc, Mutex};
 
-use super::convert::{joint_state, mechanism_state, StateContext};
+use super::convert::{
+    measured_joint_state, mechanism_state, rig_fault, strain_gauge, StateContext,
+};
 use super::diagnostics::diagnostics;
 use super::msgs::{
-    Clock, DiagnosticArray, JointState, MarkerArray, MechanismState, TFMessage, Time,
+    Clock, DiagnosticArray, JointState, MarkerArray, MechanismState, RigFault, StrainGauge,
+    TFMessage, Time,
 };
 use super::recorder::{wall_ns, Recorder};
 use super::ticker::{Commands, Diag, Output};
@@ -30,6 +33,10 @@ pub struct Outputs {
     pub tf: Option<ros2_client::Publisher<TFMessage>>,
     /// visualization_marker_array.
     pub markers: ros2_client::Publisher<MarkerArray>,
+    /// strain_gauge, if the rig has one.
+    pub strain_gauge: Option<ros2_client::Publisher<StrainGauge>>,
+    /// rig_faults.
+    pub rig_faults: ros2_client::Publisher<RigFault>,
     /// /diagnostics.
     pub diagnostics: ros2_client::Publisher<DiagnosticArray>,
     /// The pictures' state.
@@ -58,6 +65,14 @@ impl Outputs {
                 Output::Tick(snap) => {
                     let st = &snap.state;
                     let stamp = Time::from_seconds(st.time);
+                    // The faults that started or ended at the tick's
+                    // start come first: a replay reads them before the
+                    // tick they shape.
+                    for e in &snap.faults {
+                        let f = rig_fault(e);
+                        self.record(Topic::RigFaults, wall_ns(), &f);
+                        let _ = self.rig_faults.publish(f);
+                    }
                     let ms = mechanism_state(
                         st,
                         snap.status,
@@ -73,16 +88,24 @@ impl Outputs {
                         let _ = self.mechanism_state.publish(ms);
                         continue;
                     }
-                    let js = joint_state(st, stamp);
                     let now = wall_ns();
                     if let Some(p) = &self.clock {
                         let c = Clock { clock: stamp };
                         self.record(Topic::Clock, now, &c);
                         let _ = p.publish(c);
                     }
-                    self.record(Topic::JointStates, now, &js);
+                    // joint_states is the encoder's (none in a dropout).
+                    if let Some(enc) = &snap.measurement.encoder {
+                        let js = measured_joint_state(st, enc, stamp);
+                        self.record(Topic::JointStates, now, &js);
+                        let _ = self.joint_states.publish(js);
+                    }
+                    if let (Some(p), Some(g)) = (&self.strain_gauge, &snap.measurement.gauge) {
+                        let m = strain_gauge(g, stamp);
+                        self.record(Topic::StrainGauge, now, &m);
+                        let _ = p.publish(m);
+                    }
                     self.record(Topic::MechanismState, now, &ms);
-                    let _ = self.joint_states.publish(js);
                     let _ = self.mechanism_state.publish(ms);
                     if let Some(p) = &self.tf {
                         let tf = self.visuals.tf(st, stamp);

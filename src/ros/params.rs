@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 use serde_yaml_ng::{Mapping, Value};
 
 use crate::model::{InvalidConfig, ModelConfig, RawModel};
+use crate::rig::{RawRig, RigConfig};
 
 /// A parameter file or set of parameters that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -300,6 +301,8 @@ pub struct Params {
     /// The node's settings (ignored by the offline commands but `simulate
     /// --bag`, which records at the node's tick rate).
     pub node: NodeConfig,
+    /// The test rig's instruments (`rig:`; ideal when absent).
+    pub rig: RigConfig,
 }
 
 /// The paper's maximal-stiffness mechanism (config/paper-max-stiffness.yaml).
@@ -337,11 +340,16 @@ impl Params {
         let node = params
             .remove("node")
             .unwrap_or(Value::Mapping(Mapping::new()));
+        let rig = params
+            .remove("rig")
+            .unwrap_or(Value::Mapping(Mapping::new()));
         let raw_model: RawModel = deserialize(Value::Mapping(params), "")?;
         let raw_node: RawNode = deserialize(node, "node.")?;
+        let raw_rig: RawRig = deserialize(rig, "rig.")?;
         let model = ModelConfig::try_from(raw_model)?;
         let node = NodeConfig::new(raw_node, model.dt)?;
-        Ok(Params { model, node })
+        let rig = RigConfig::try_from(raw_rig)?;
+        Ok(Params { model, node, rig })
     }
 
     /// The parameters as one mapping, in the file's layout.
@@ -352,6 +360,9 @@ impl Params {
         };
         if let Ok(node) = serde_yaml_ng::to_value(&*self.node) {
             m.insert("node".into(), node);
+        }
+        if let Ok(rig) = serde_yaml_ng::to_value(&*self.rig) {
+            m.insert("rig".into(), rig);
         }
         m
     }
@@ -694,7 +705,15 @@ mod tests {
                 })
                 .unwrap(),
             node: d.node,
+            rig: RigConfig::try_from(
+                serde_yaml_ng::from_str::<RawRig>(
+                    "seed: 17\nencoder: {counts_per_rev: 10000, noise_counts: 0.3}\nfaults: [{at: 0.5, duration: 0.2, channel: encoder, kind: stuck}, {at: 1.0, channel: actuator, kind: derated, value: 0.25}]\n",
+                )
+                .unwrap(),
+            )
+            .unwrap(),
         };
+        assert_eq!(p.rig.faults.len(), 2);
         let back = Params::from_yaml(&p.to_yaml(), "flexcrank").unwrap();
         assert_eq!(back, p);
     }
@@ -740,6 +759,20 @@ mod tests {
             get("node.validity"),
             Some(ParameterValue::String("warn".into()))
         );
-        assert_eq!(p.len(), 43);
+        // The rig's 20 keys, ideal.
+        assert_eq!(get("rig.seed"), Some(ParameterValue::Integer(0)));
+        assert_eq!(
+            get("rig.encoder.counts_per_rev"),
+            Some(ParameterValue::Integer(0))
+        );
+        assert_eq!(
+            get("rig.velocity"),
+            Some(ParameterValue::String("ideal".into()))
+        );
+        assert_eq!(
+            get("rig.strain_gauge.enabled"),
+            Some(ParameterValue::Boolean(false))
+        );
+        assert_eq!(p.len(), 63);
     }
 }

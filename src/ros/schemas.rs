@@ -23,6 +23,10 @@ const KEY_VALUE: &str = "string key\nstring value\n";
 const MECHANISM_STATE: &str = include_str!("../../msg/msg/MechanismState.msg");
 /// flexcrank_msgs/NodeDeflection, as in msg/.
 const NODE_DEFLECTION: &str = include_str!("../../msg/msg/NodeDeflection.msg");
+/// flexcrank_msgs/StrainGauge, as in msg/.
+const STRAIN_GAUGE: &str = include_str!("../../msg/msg/StrainGauge.msg");
+/// flexcrank_msgs/RigFault, as in msg/.
+const RIG_FAULT: &str = include_str!("../../msg/msg/RigFault.msg");
 
 /// builtin_interfaces/Duration.
 const DURATION: &str = "int32 sec\nuint32 nanosec\n";
@@ -86,6 +90,8 @@ fn own(name: &str) -> Option<(&'static str, &'static [&'static str])> {
             &["std_msgs/msg/Header", "flexcrank_msgs/msg/NodeDeflection"],
         ),
         "flexcrank_msgs/msg/NodeDeflection" => (NODE_DEFLECTION, &[]),
+        "flexcrank_msgs/msg/StrainGauge" => (STRAIN_GAUGE, &["std_msgs/msg/Header"]),
+        "flexcrank_msgs/msg/RigFault" => (RIG_FAULT, &["builtin_interfaces/msg/Time"]),
         "builtin_interfaces/msg/Duration" => (DURATION, &[]),
         "std_msgs/msg/String" => (STRING, &[]),
         "std_msgs/msg/ColorRGBA" => (COLOR_RGBA, &[]),

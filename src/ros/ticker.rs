@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use super::pacer::{lower_priority, raise_priority, Pacer};
 use super::params::{NodeConfig, Validity};
 use crate::model::strength::{StrainPeak, Strength};
+use crate::rig::{Channel, Fault, FaultEvent, Measurement, Origin, Rig, RigConfig};
 use crate::sim::{Envelope, Quantity, Simulator, State, StepError};
 use crate::stats::percentile;
 
@@ -61,6 +62,10 @@ pub enum Control {
     Reset(Reply),
     /// Pause (true) or resume (false).
     Pause(bool, Reply),
+    /// Start a rig fault at the next tick.
+    Inject(Fault, Reply),
+    /// End the rig's active faults of a channel (all: `None`) at the next tick.
+    ClearFaults(Option<Channel>, Reply),
     /// Stop the loop.
     Shutdown,
 }
@@ -96,6 +101,10 @@ pub struct Snapshot {
     /// published), sent again with the trip's status on mechanism_state
     /// alone; nothing of the tick that tripped goes out.
     pub notice: bool,
+    /// What the rig's instruments read at the end of the tick.
+    pub measurement: Measurement,
+    /// The rig faults that started or ended at the tick's start.
+    pub faults: Vec<FaultEvent>,
 }
 
 /// Tick timing and fault statistics over one diagnostics period.
@@ -134,6 +143,10 @@ pub struct Diag {
     /// The period's largest outer-fibre strain relative to its link's
     /// yield strain, with where it was.
     pub strain_peak: Option<StrainPeak>,
+    /// The rig faults active at the period's end, named.
+    pub faults_active: Vec<String>,
+    /// The rig faults that started or ended in the period, with when.
+    pub fault_events: Vec<String>,
 }
 
 /// Output of the tick loop.
@@ -165,10 +178,10 @@ pub struct TickerIo {
     pub output: tokio::sync::mpsc::Sender<Output>,
 }
 
-/// Runs the tick loop on `sim` until [`Control::Shutdown`] or until the
-/// output channel closes.
-pub fn run(sim: Simulator, nc: NodeConfig, io: TickerIo) {
-    let mut t = Ticker::new(sim, nc, io);
+/// Runs the tick loop on `sim`, measured by a rig of `rig`, until
+/// [`Control::Shutdown`] or until the output channel closes.
+pub fn run(sim: Simulator, rig: &RigConfig, nc: NodeConfig, io: TickerIo) {
+    let mut t = Ticker::new(sim, rig, nc, io);
     // Each turn: the control requests, the wait for the tick, the tick
     // itself, and a report once a second. Any of them returns false when
     // the loop is to stop.
@@ -192,6 +205,8 @@ pub fn run(sim: Simulator, nc: NodeConfig, io: TickerIo) {
 /// The tick loop's state: the simulator, its pacing, and what it counts.
 struct Ticker {
     sim: Simulator,
+    /// The instruments between the simulator and the node.
+    rig: Rig,
     nc: NodeConfig,
     io: TickerIo,
     drive: Drive,
@@ -233,7 +248,7 @@ struct Wake {
 
 impl Ticker {
     /// Set-up: pacing, priority and the statistics' room.
-    fn new(sim: Simulator, nc: NodeConfig, io: TickerIo) -> Self {
+    fn new(sim: Simulator, rig: &RigConfig, nc: NodeConfig, io: TickerIo) -> Self {
         let period = 1.0 / nc.publish_rate;
         let realtime = nc.real_time_factor > 0.0 && !nc.lockstep;
         let pacer = realtime.then(|| {
@@ -267,7 +282,19 @@ impl Ticker {
                 Validity::Warn => f64::INFINITY,
             },
         });
+        // The rig measures once per control period of simulated time.
+        let tick = nc.steps_per_tick() as f64 * sim.dt();
+        log::info!(
+            "rig: seed {}{}",
+            rig.seed,
+            if rig.is_ideal() {
+                ", every instrument ideal"
+            } else {
+                ""
+            }
+        );
         Ticker {
+            rig: Rig::new(rig, &sim, tick),
             strength: Strength::new(sim.config(), sim.node_info()),
             last_good: sim.state().clone(),
             uses_command: sim.config().torque.source.uses_command(),
@@ -292,9 +319,13 @@ impl Ticker {
     /// The control requests waiting: false when the loop is to stop.
     fn serve(&mut self) -> bool {
         let io = &mut self.io;
-        let go_on = self
-            .drive
-            .serve(&io.control, &mut io.poll, &io.commands, &mut self.sim);
+        let go_on = self.drive.serve(
+            &io.control,
+            &mut io.poll,
+            &io.commands,
+            &mut self.sim,
+            &mut self.rig,
+        );
         // After a reset the simulator's state is the initial one (its step
         // count back to 0); every other state was kept by `tick`.
         if self.sim.state().step != self.last_good.step && self.drive.status != Status::Tripped {
@@ -398,18 +429,22 @@ impl Ticker {
             self.drive.command
         };
         let t0 = Instant::now();
-        let solved = self.sim.advance(nc.steps_per_tick(), applied).map(|_| ());
+        let solved = self
+            .rig
+            .advance(&mut self.sim, nc.steps_per_tick(), applied)
+            .map(|_| ());
         let dt_solve = t0.elapsed().as_secs_f64() * 1e6;
         self.period.solve_sum += dt_solve;
         self.period.solve_max = self.period.solve_max.max(dt_solve);
         self.period.ticks += 1;
+        let faults = self.fault_events();
         if let Err(e) = solved {
-            return self.trip(self.reason(&e));
+            return self.trip(self.reason(&e), faults);
         }
         let state = self.sim.state();
         let strength = self.strength.peak(state);
         if let Some(why) = self.check(state, &strength) {
-            return self.trip(why);
+            return self.trip(why, faults);
         }
         let state = self.sim.state();
         self.period.strain(strength);
@@ -427,6 +462,8 @@ impl Ticker {
             }
         }
         self.last_good.clone_from(state);
+        let measurement = *self.rig.measure(state);
+        let events = !faults.is_empty();
         let snap = Snapshot {
             state: state.clone(),
             status: self.drive.status,
@@ -434,8 +471,36 @@ impl Ticker {
             produced: Instant::now(),
             strength,
             notice: false,
+            measurement,
+            faults,
         };
-        self.send(Output::Tick(Box::new(snap)))
+        // A fault's start or end goes to /diagnostics at once.
+        self.send(Output::Tick(Box::new(snap))) && (!events || self.report_now())
+    }
+
+    /// The rig faults that started or ended at this tick's start, logged
+    /// and kept for the period's report (no allocation when there are none).
+    fn fault_events(&mut self) -> Vec<FaultEvent> {
+        let events = self.rig.events().to_vec();
+        for e in &events {
+            let what = format!(
+                "rig fault {} ({}) {} at t = {:.6} s",
+                e.fault.name(),
+                match e.origin {
+                    Origin::Schedule => "scheduled",
+                    Origin::Injected => "injected",
+                },
+                match (e.started, e.cleared) {
+                    (true, _) => "started",
+                    (false, true) => "cleared",
+                    (false, false) => "ended",
+                },
+                e.time
+            );
+            log::warn!("{what}");
+            self.period.fault_events.push(what);
+        }
+        events
     }
 
     /// Why a solve failed, in the node's words.
@@ -493,7 +558,7 @@ impl Ticker {
 
     /// Trips: the last good state goes out again on mechanism_state with
     /// the trip's status and reason, and /diagnostics reports at once.
-    fn trip(&mut self, why: String) -> bool {
+    fn trip(&mut self, why: String, faults: Vec<FaultEvent>) -> bool {
         log::error!("simulation tripped: {why}; call ~/reset");
         self.drive.status = Status::Tripped;
         self.drive.message = why;
@@ -504,6 +569,8 @@ impl Ticker {
             produced: Instant::now(),
             strength: self.strength.peak(&self.last_good),
             notice: true,
+            measurement: *self.rig.measurement(),
+            faults,
         };
         self.send(Output::Tick(Box::new(snap))) && self.report_now()
     }
@@ -520,6 +587,7 @@ impl Ticker {
 
     fn report_at(&mut self, now: bool) -> bool {
         let h = Health {
+            rig: &self.rig,
             overruns: self.overruns,
             watchdog: self.watchdog,
             commanded: self.drive.last_command_time.is_some(),
@@ -557,6 +625,7 @@ impl Drive {
         poll: &mut Option<Poll>,
         commands: &Commands,
         sim: &mut Simulator,
+        rig: &mut Rig,
     ) -> bool {
         loop {
             match rx.try_recv() {
@@ -564,6 +633,7 @@ impl Drive {
                 Ok(Control::Reset(reply)) => {
                     let r = sim.reset().map_err(|e| crate::error_chain(&e));
                     if r.is_ok() {
+                        rig.reset(sim.state());
                         self.status = Status::Running;
                         self.message.clear();
                         self.last_command_time = None;
@@ -576,6 +646,17 @@ impl Drive {
                         log::info!("reset to the initial state");
                     }
                     let _ = reply.send(r);
+                }
+                Ok(Control::Inject(fault, reply)) => {
+                    let r = rig.inject(fault).map_err(|e| e.to_string());
+                    if r.is_ok() {
+                        log::info!("rig fault {} injected, from the next tick", fault.name());
+                    }
+                    let _ = reply.send(r);
+                }
+                Ok(Control::ClearFaults(channel, reply)) => {
+                    rig.clear(channel);
+                    let _ = reply.send(Ok(()));
                 }
                 Ok(Control::Pause(p, reply)) => {
                     let r = match (p, self.status) {
@@ -611,10 +692,12 @@ struct Period {
     solve_max: f64,
     large_deflection: bool,
     strain_peak: Option<StrainPeak>,
+    fault_events: Vec<String>,
 }
 
 /// What the loop knows beyond timing, for a report.
 struct Health<'a> {
+    rig: &'a Rig,
     overruns: u64,
     watchdog: bool,
     commanded: bool,
@@ -634,6 +717,7 @@ impl Period {
             solve_max: 0.0,
             large_deflection: false,
             strain_peak: None,
+            fault_events: Vec::new(),
         }
     }
 
@@ -686,6 +770,8 @@ impl Period {
             omega: state.omega,
             mid_defl: state.mid_defl,
             strain_peak: self.strain_peak.take(),
+            faults_active: h.rig.active().map(|(f, _)| f.name()).collect(),
+            fault_events: std::mem::take(&mut self.fault_events),
         };
         l.clear();
         self.solve_sum = 0.0;
@@ -774,7 +860,7 @@ mod tests {
             };
             let sim = Simulator::new(&ModelConfig::paper_max_stiffness()).unwrap();
             let nc = NodeConfig::new(RawNode::default(), sim.config().dt).unwrap();
-            let ticker = std::thread::spawn(move || run(sim, nc, io));
+            let ticker = std::thread::spawn(move || run(sim, &RigConfig::default(), nc, io));
             // Twenty ticks, each one a preemption of the busy thread.
             let mut ticks = 0;
             while ticks < 20 {

@@ -13,6 +13,7 @@ use super::args::Names;
 use super::params::NodeConfig;
 use super::schemas;
 use crate::bag::{Qos, TopicInfo};
+use crate::rig::RigConfig;
 
 /// A topic the node speaks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -35,6 +36,10 @@ pub enum Topic {
     Tf,
     /// visualization_msgs/MarkerArray, out, at node.visual_rate.
     Markers,
+    /// flexcrank_msgs/StrainGauge, out, every tick (rig.strain_gauge.enabled).
+    StrainGauge,
+    /// flexcrank_msgs/RigFault, out, when a rig fault starts or ends.
+    RigFaults,
 }
 
 /// Whether the node reads or writes a topic.
@@ -93,7 +98,7 @@ pub struct TopicSpec {
 }
 
 /// The node's topics.
-pub const TOPICS: [TopicSpec; 9] = [
+pub const TOPICS: [TopicSpec; 11] = [
     TopicSpec {
         topic: Topic::TorqueCommand,
         name: "torque_command",
@@ -199,6 +204,30 @@ pub const TOPICS: [TopicSpec; 9] = [
         depth: Depth::Configured,
         cadence: Cadence::Visual,
     },
+    TopicSpec {
+        topic: Topic::StrainGauge,
+        name: "strain_gauge",
+        package: "flexcrank_msgs",
+        type_name: "StrainGauge",
+        direction: Direction::Out,
+        reliable: true,
+        transient_local: false,
+        depth: Depth::Configured,
+        cadence: Cadence::Tick,
+    },
+    TopicSpec {
+        topic: Topic::RigFaults,
+        name: "rig_faults",
+        package: "flexcrank_msgs",
+        type_name: "RigFault",
+        direction: Direction::Out,
+        // Rare and each one matters: reliable, and kept for a reader that
+        // joins late (the faults of the last while).
+        reliable: true,
+        transient_local: true,
+        depth: Depth::Fixed(100),
+        cadence: Cadence::Events,
+    },
 ];
 
 impl Topic {
@@ -242,11 +271,12 @@ impl TopicSpec {
     }
 
     /// Whether the node publishes this topic with these settings
-    /// (`node.publish_clock`, `node.publish_tf`).
-    pub fn enabled(&self, node: &NodeConfig) -> bool {
+    /// (`node.publish_clock`, `node.publish_tf`, `rig.strain_gauge.enabled`).
+    pub fn enabled(&self, node: &NodeConfig, rig: &RigConfig) -> bool {
         match self.topic {
             Topic::Clock => node.publish_clock,
             Topic::Tf => node.publish_tf,
+            Topic::StrainGauge => rig.strain_gauge.enabled,
             _ => true,
         }
     }
@@ -304,11 +334,12 @@ impl TopicSpec {
 pub fn describe(
     resolved: &std::collections::HashMap<Topic, String>,
     nc: &NodeConfig,
+    rig: &RigConfig,
     dir: Direction,
 ) -> String {
     TOPICS
         .iter()
-        .filter(|s| s.direction == dir && s.enabled(nc))
+        .filter(|s| s.direction == dir && s.enabled(nc, rig))
         .map(|s| {
             format!(
                 "{} ({}/{}, {}{})",

@@ -51,6 +51,26 @@ impl Envelope {
     }
 }
 
+/// What stands between the torque command and the crank shaft, asked
+/// once per solver step: the torque on the shaft for `command` when the
+/// crank turns at `omega()` (rad/s, the committed state's, at the start
+/// of the step; evaluated only if asked for).
+pub trait Shaft {
+    /// The shaft torque, N·m.
+    fn torque(&mut self, command: f64, omega: impl FnOnce() -> f64) -> f64;
+}
+
+/// An ideal shaft: the command acts at once and exactly.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Direct;
+
+impl Shaft for Direct {
+    #[inline]
+    fn torque(&mut self, command: f64, _omega: impl FnOnce() -> f64) -> f64 {
+        command
+    }
+}
+
 /// Counters, for tests and diagnostics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Counters {
@@ -198,6 +218,23 @@ impl Simulator {
     /// first step that leaves the [`Envelope`]: that step is committed, and
     /// the state is the one it left.
     pub fn advance(&mut self, steps: u64, command: f64) -> Result<&State, StepError> {
+        self.advance_through(steps, command, &mut Direct)
+    }
+
+    /// As [`Simulator::advance`], with the command reaching the crank
+    /// through `shaft` at every step (a motor's lag, limits and friction:
+    /// `rig::Actuator`). The output state's `torque_command` is `command`,
+    /// its `torque` what the shaft applied at the last step (with the
+    /// law's, where the source has one).
+    ///
+    /// # Errors
+    /// As [`Simulator::advance`].
+    pub fn advance_through(
+        &mut self,
+        steps: u64,
+        command: f64,
+        shaft: &mut impl Shaft,
+    ) -> Result<&State, StepError> {
         if !command.is_finite() {
             self.counters.failures += 1;
             return Err(StepError::NonFiniteTorque(command));
@@ -207,7 +244,13 @@ impl Simulator {
         let mut done = 0;
         for _ in 0..steps {
             let time = (self.step + 1) as f64 * self.dt;
-            if let Err(e) = self.engine.step(time, command) {
+            let torque = if self.takes_command {
+                let engine = &self.engine;
+                shaft.torque(command, || engine.probe().omega)
+            } else {
+                0.0
+            };
+            if let Err(e) = self.engine.step(time, torque) {
                 self.counters.failures += 1;
                 result = Err(e);
                 break;
@@ -230,6 +273,7 @@ impl Simulator {
         }
         if done > 0 {
             self.publish();
+            self.state.torque_command = command;
         }
         result.map(|()| &self.state)
     }

@@ -88,3 +88,76 @@ impl MechanismState {
     /// solver error), waiting for ~/reset.
     pub const STATUS_TRIPPED: u8 = 2;
 }
+
+/// flexcrank_msgs/msg/StrainGauge.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StrainGauge {
+    /// Stamp: simulation time of the sample.
+    pub header: Header,
+    /// ADC count.
+    pub raw: i32,
+    /// V at the ADC input.
+    pub voltage: f64,
+    /// Calibrated strain.
+    pub strain: f64,
+}
+impl Message for StrainGauge {}
+
+/// flexcrank_msgs/msg/RigFault.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RigFault {
+    /// Simulation time of the tick's start.
+    pub stamp: super::Time,
+    /// The solver step the tick starts at.
+    pub step: u64,
+    /// encoder, strain_gauge or actuator.
+    pub channel: String,
+    /// The fault.
+    pub kind: String,
+    /// Its value.
+    pub value: f64,
+    /// s; 0: until cleared.
+    pub duration: f64,
+    /// Started (true) or ended.
+    pub active: bool,
+    /// Ended by ~/clear_faults.
+    pub cleared: bool,
+    /// ORIGIN_*.
+    pub origin: u8,
+}
+impl Message for RigFault {}
+
+impl RigFault {
+    /// origin: the config's rig.faults.
+    pub const ORIGIN_SCHEDULE: u8 = 0;
+    /// origin: ~/inject_fault.
+    pub const ORIGIN_SERVICE: u8 = 1;
+}
+
+/// flexcrank_msgs/srv/InjectFault request.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct InjectFaultRequest {
+    /// encoder, strain_gauge or actuator.
+    pub channel: String,
+    /// The fault.
+    pub kind: String,
+    /// Its value.
+    pub value: f64,
+    /// s; 0: until cleared.
+    pub duration: f64,
+}
+impl Message for InjectFaultRequest {}
+
+/// flexcrank_msgs/srv/InjectFault response.
+pub type InjectFaultResponse = super::TriggerResponse;
+
+/// flexcrank_msgs/srv/ClearFaults request.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ClearFaultsRequest {
+    /// The channel; empty: every channel.
+    pub channel: String,
+}
+impl Message for ClearFaultsRequest {}
+
+/// flexcrank_msgs/srv/ClearFaults response.
+pub type ClearFaultsResponse = super::TriggerResponse;
