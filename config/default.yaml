@@ -61,3 +61,15 @@ flexcrank:
       validity: warn            # past 1 % of the rod (the small-strain model's edge): warn and go on;
                                 #   trip stops there (config/hil.yaml). Overspeed (max_speed) and the
                                 #   rod's yield (rod.yield_strength, default 6061-T6's 276 MPa) always trip
+    # rig:                      # the test rig's instruments (docs/hil.md). Absent, as here, every one
+    #                           #   is ideal: joint_states carries the model's exact values and the
+    #                           #   command acts at once. config/hil.yaml sets a realistic rig, each
+    #                           #   number with its source. The keys, at their (ideal) defaults:
+    #   seed: 0                 # every noise stream's seed
+    #   encoder: {counts_per_rev: 0, offset: 0.0, noise_counts: 0.0, delay_ticks: 0}   # 0 counts: ideal
+    #   velocity: ideal         # or difference: the count difference over the tick
+    #   velocity_filter_hz: 0.0 # a first-order filter on the velocity; 0: none
+    #   actuator: {time_constant: 0.0, torque_limit: 0.0, no_load_speed: 0.0, friction_coulomb: 0.0, friction_viscous: 0.0}
+    #                           # s, N m (0: none), rad/s (0: none), N m, N m s/rad
+    #   strain_gauge: {enabled: false, excitation: 5.0, gauge_factor: 2.0, gain: 1000.0, bits: 16, range: 10.0, noise: 0.0, drift: 0.0}
+    #   faults: []              # e.g. [{at: 0.5, duration: 0.2, channel: encoder, kind: stuck}]

@@ -62,3 +62,30 @@ flexcrank:
       validity: trip            # stop at the step where the rod's midspan deflection passes 1 % of
                                 #   the rod (4 mm), the edge of the small-strain model: a plant that
                                 #   has left its model must not pretend (warn: log it and go on)
+    rig:                        # the test rig's instruments (docs/hil.md): what the controller reads
+                                #   on joint_states and strain_gauge, and what acts on the crank.
+                                #   mechanism_state, /tf and the markers stay the model's exact values
+      seed: 1                   # every noise stream's seed (one stream per channel; logged, in bags)
+      encoder:                  # an industrial incremental encoder on the crank shaft
+        counts_per_rev: 10000   # 2500 lines, 4x quadrature: the common servo-motor encoder
+        offset: 0.0             # rad, the index at the model's phi = 0
+        noise_counts: 0.1       # edge jitter, a tenth of a count (no data-sheet figure: a rough one)
+        delay_ticks: 1          # the drive's position of the previous cycle (a fieldbus's latency)
+      velocity: difference      # (count_k - count_k-1) / T, as a drive estimates it: 0.63 rad/s per count
+      velocity_filter_hz: 50.0  # the drive's first-order velocity filter; at 200 Hz the rod's 238-Hz mode, which the
+                                #   coupled crank speed carries, passes it, and a PI on it goes unstable (docs/hil.md)
+      actuator:                 # a small brushless servo and its drive
+        time_constant: 0.0005   # s, a current loop of 320 Hz bandwidth (the slow end of servo drives)
+        torque_limit: 2.0       # N m, the drive's peak current, = node.max_torque
+        no_load_speed: 480.0    # rad/s, 48 V over a back-EMF constant of 0.1 V s/rad (4600 rpm)
+        friction_coulomb: 0.01  # N m, bearings and shaft seal, ~1 % of the peak torque
+        friction_viscous: 2.0e-5  # N m s/rad
+      strain_gauge:             # a 120-ohm foil gauge on the rod's outer fibre at midspan
+        enabled: true
+        excitation: 5.0         # V, quarter bridge
+        gauge_factor: 2.0       # constantan foil
+        gain: 1000.0            # bridge amplifier
+        bits: 16                # ADC over +-range: 0.12 microstrain per count
+        range: 10.0             # V: +-4000 microstrain, just beyond the rod's yield (3890)
+        noise: 0.001            # V at the ADC (1 uV at the bridge: 0.4 microstrain)
+        drift: 0.0              # V/s; a bridge amplifier's ~1 uV/K at the input: none at a steady temperature

@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>flexcrank_msgs</name>
-  <version>0.2.0</version>
+  <version>0.3.0</version>
   <description>Messages of the flexcrank node: the flexible slider-crank's full mechanism state, its test rig's strain gauge and faults, and the fault services.</description>
   <maintainer email="flexcrank@example.invalid">flexcrank developers</maintainer>
   <license>Apache-2.0</license>

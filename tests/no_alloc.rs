@@ -1,4 +1,4 @@
-//! `Simulator::step` performs no heap allocation: a counting global
+//! `Simulator::step` and the rig's ticks perform no heap allocation: a counting global
 //! allocator (this test binary only) sees zero allocations across steps.
 //! It counts on the test's own thread only: the test harness's other
 //! threads may allocate at any time (reporting, timers).
@@ -7,6 +7,9 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use flexcrank::model::FormulationKind;
+use flexcrank::rig::faults::RawFault;
+use flexcrank::rig::{Channel, Fault, Kind, Rig, RigConfig};
+use flexcrank::ros::params::{Params, HIL_YAML};
 use flexcrank::{ModelConfig, Simulator, TorqueSource};
 
 struct Counting;
@@ -82,6 +85,41 @@ fn step_does_not_allocate() {
             after - before
         );
     }
+    // The rig of config/hil.yaml (encoder, count velocity, motor, gauge)
+    // with a scheduled fault starting and ending and one injected: its
+    // ticks and readings allocate nothing either.
+    let hil = Params::from_yaml(HIL_YAML, "flexcrank").unwrap();
+    let mut raw = hil.rig.to_raw();
+    raw.faults = vec![RawFault {
+        at: 0.05,
+        duration: Some(0.05),
+        channel: Channel::Encoder,
+        kind: Kind::Stuck,
+        value: None,
+    }];
+    let rig_cfg = RigConfig::try_from(raw).unwrap();
+    let mut sim = Simulator::new(&hil.model).unwrap();
+    let mut rig = Rig::new(&rig_cfg, &sim, 1e-3);
+    rig.inject(Fault::new("actuator", "derated", 0.0, Some(0.02), Some(0.5)).unwrap())
+        .unwrap();
+    let st = rig.advance(&mut sim, 100, 0.1).unwrap();
+    rig.measure(st);
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let mut events = 0;
+    for i in 0..200 {
+        let st = rig.advance(&mut sim, 100, 0.1 + 1e-3 * i as f64).unwrap();
+        events += rig.events().len();
+        let m = rig.measure(st);
+        assert!(m.encoder.is_some() && m.gauge.is_some());
+    }
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert_eq!(events, 3, "the derating's end, the fault's start and end");
+    assert_eq!(
+        after - before,
+        0,
+        "{} allocations in 200 rig ticks",
+        after - before
+    );
     // The counter does count: a Vec allocates.
     let before = ALLOCS.load(Ordering::SeqCst);
     let v = std::hint::black_box(vec![1u8; 100]);

@@ -139,12 +139,23 @@ fn rclpy_sees_topics_services_and_parameters() {
 }
 
 /// The HIL use: a PI speed controller in rclpy closes the loop through
-/// DDS (config/hil.yaml: torque from commands only), in lockstep so that
-/// the run is the same on every machine (tests/peers/pi_speed.py). The
-/// crank must settle within 1.5 % of 5 rad/s over the last 2 s of 7 s of
-/// simulated time: the loop's design holds the inertia ripple to ~1 %
-/// (|1 + L| ≈ 40 at the ripple's 10 rad/s), and the integrator has settled
-/// by then (its zero at 29 rad/s).
+/// DDS (config/hil.yaml: torque from commands only, through hil.yaml's
+/// rig), in lockstep so that the run is the same on every machine
+/// (tests/peers/pi_speed.py). The controller reads the encoder's speed,
+/// a count difference over the 1-ms tick (Δ/T = 2π/10 000 per ms = 0.63
+/// rad/s a count, 12.6 % of 5 rad/s), filtered at 200 Hz, one tick late,
+/// and drives the crank through the motor's lag and friction. Over the
+/// last 2 s of 7 s of simulated time the crank's true speed
+/// (mechanism_state) must hold:
+/// - its mean within 1 % of 5 rad/s: the counts are exact position, so
+///   the integrator holds the mean angle rate; what is left is the
+///   integrator's change over the window, (Δu + K_p Δe)/(K_i W) ≤
+///   (0.25 + 0.35·1.3)/(10·2) = 0.035 rad/s;
+/// - every value within ±Δ/T of 5 rad/s: the controller cannot tell
+///   speeds apart finer than one count per tick, and its loop passes that
+///   ambiguity to the true speed below its bandwidth, attenuated.
+///
+/// The measured speed, too, stays within two counts per tick.
 ///
 /// The midspan deflection the controller sees is checked against beam
 /// theory. The rod's rigid-body transverse acceleration is linear along
@@ -157,8 +168,10 @@ fn rclpy_sees_topics_services_and_parameters() {
 /// of that mode take it out of both the published deflection and the
 /// prediction; what they leave varies at the crank's 0.8 Hz and its
 /// harmonics, well below the mode, where the response is quasi-static to
-/// 1e-4. The bound of 5 % leaves room for the ringing's residue after the
-/// averages (measured: ~1 %).
+/// 1e-4. The bound of 5 % of the quasi-static peak and 1 % of the
+/// ringing's leaves room for the ringing's residue after the averages
+/// (measured: 0.5 % of the ringing, which the rig's count velocity makes
+/// 13 times the quasi-static deflection).
 #[test]
 #[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 fn pi_controller_holds_the_speed_through_dds() {
@@ -232,9 +245,35 @@ fn pi_loop(domain: u16, topic: &str) -> (serde_json::Value, String) {
         "the loop ran: {}",
         out["last_count"]
     );
+    let quantum = std::f64::consts::TAU / 10_000.0 / 1e-3;
     assert!(
-        lo > 5.0 * 0.985 && hi < 5.0 * 1.015,
-        "speed band {lo} .. {hi} rad/s"
+        lo > 5.0 - 2.0 * quantum && hi < 5.0 + 2.0 * quantum,
+        "measured speed band {lo} .. {hi} rad/s"
+    );
+    let t_last = out["states"]
+        .as_array()
+        .unwrap()
+        .last()
+        .map(|s| f(&s[0]))
+        .unwrap();
+    let true_speeds: Vec<f64> = out["states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| f(&s[0]) > t_last - 2.0)
+        .map(|s| f(&s[3]))
+        .collect();
+    let mean = true_speeds.iter().sum::<f64>() / true_speeds.len() as f64;
+    let (tlo, thi) = true_speeds
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &w| (a.min(w), b.max(w)));
+    eprintln!(
+        "PI loop through the rig: true speed mean {mean:.4}, band {tlo:.3} .. {thi:.3} rad/s"
+    );
+    assert!((mean - 5.0).abs() < 0.05, "true speed mean {mean} rad/s");
+    assert!(
+        tlo > 5.0 - quantum && thi < 5.0 + quantum,
+        "true speed band {tlo} .. {thi} rad/s"
     );
     assert!(out["defl_finite"].as_bool().unwrap());
 
@@ -281,9 +320,13 @@ fn pi_loop(domain: u16, topic: &str) -> (serde_json::Value, String) {
          largest difference {err:.3e} m"
     );
     assert!(scale > 1e-7, "the centripetal load alone gives ~0.7 µm");
+    // 5 % of the quasi-static peak, and 1 % of the ringing's: the boxcars
+    // null the mode at 237.8 Hz, but its frequency moves a little with
+    // the crank angle, which leaves ~0.5 % of it (the rig's count-velocity
+    // torque steps ring the rod ~13 times the quasi-static deflection).
     assert!(
-        err < 0.05 * scale,
-        "smoothed midspan deflection differs from beam theory by {err:.3e} m (peak {scale:.3e} m)"
+        err < 0.05 * scale + 0.01 * raw,
+        "smoothed midspan deflection differs from beam theory by {err:.3e} m (peak {scale:.3e} m, ringing {raw:.3e} m)"
     );
     (out, node.stderr())
 }

@@ -17,9 +17,18 @@ fn hil() -> String {
     repo().join("config/hil.yaml").display().to_string()
 }
 
-/// The node on config/hil.yaml in lockstep on `domain`, and a peer
-/// named `name` with a torque_command publisher and a mechanism_state
-/// subscription.
+fn ideal_rig() -> String {
+    repo()
+        .join("tests/data/ideal-rig.yaml")
+        .display()
+        .to_string()
+}
+
+/// The node on config/hil.yaml in lockstep on `domain`, its rig's
+/// instruments ideal (tests/data/ideal-rig.yaml: these tests are of the
+/// node's own handling of commands and states; tests/rig.rs has the
+/// rig), and a peer named `name` with a torque_command publisher and a
+/// mechanism_state subscription.
 fn lockstep_hil(
     domain: u16,
     name: &str,
@@ -36,6 +45,8 @@ fn lockstep_hil(
             "--config",
             &hil(),
             "--ros-args",
+            "--params-file",
+            &ideal_rig(),
             "-p",
             "node.lockstep:=true",
         ],
@@ -147,6 +158,8 @@ async fn joint_commands_in_real_time() {
             "--config",
             &hil(),
             "--ros-args",
+            "--params-file",
+            &ideal_rig(),
             "-p",
             "node.command_timeout:=30.0",
         ],
@@ -219,6 +232,8 @@ async fn bad_commands_saturation_watchdog_and_trip() {
             "--config",
             &hil(),
             "--ros-args",
+            "--params-file",
+            &ideal_rig(),
             "-p",
             "node.max_speed:=60.0",
             "-p",

@@ -255,6 +255,38 @@ mod tests {
         );
     }
 
+    /// The noise fault scales σ: a factor 0 silences a noisy encoder (every
+    /// count the floor of the true one), a factor 3 triples its spread
+    /// (10⁴ counts at σ = 3 × 1: √(9 + 1/12) within 5 standard errors).
+    #[test]
+    fn the_noise_fault_scales_the_deviation() {
+        let mut e = encoder(10_000, 1.0, 0, VelocityMode::Ideal);
+        let delta = TAU / 10_000.0;
+        let phi = 0.01 + 777.25 * delta;
+        let quiet = Effects {
+            encoder_noise: 0.0,
+            ..Effects::NONE
+        };
+        for _ in 0..100 {
+            assert_eq!(e.read(phi, 0.0, &quiet).count, 777);
+        }
+        let loud = Effects {
+            encoder_noise: 3.0,
+            ..Effects::NONE
+        };
+        let n = 10_000;
+        let c: Vec<f64> = (0..n)
+            .map(|_| e.read(phi, 0.0, &loud).count as f64)
+            .collect();
+        let mean = c.iter().sum::<f64>() / n as f64;
+        let sd = (c.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+        let want = (9.0f64 + 1.0 / 12.0).sqrt();
+        assert!(
+            (sd - want).abs() < 5.0 * want / (2.0 * n as f64).sqrt(),
+            "{sd} against {want}"
+        );
+    }
+
     /// Ideal (0 counts) and undelayed: the true values, to the bit.
     #[test]
     fn an_ideal_encoder_reads_the_model() {

@@ -314,6 +314,38 @@ mod tests {
         assert_eq!(counts(&a), counts(&run(&noisy(5, false))));
     }
 
+    /// A scheduled dropout over [0.01, 0.02) s of 1-ms ticks: no encoder
+    /// reading for the ticks that start in it (their measurements stamped
+    /// 0.011 … 0.020 s), the gauge still read; one start and one end event.
+    #[test]
+    fn a_dropout_publishes_no_encoder_reading() {
+        let cfg = rig_with(|r| {
+            r.strain_gauge.enabled = true;
+            r.faults = vec![faults::RawFault {
+                at: 0.01,
+                duration: Some(0.01),
+                channel: Channel::Encoder,
+                kind: Kind::Dropout,
+                value: None,
+            }];
+        });
+        let mut sim = plant(FormulationKind::Coupled);
+        let mut rig = Rig::new(&cfg, &sim, 1e-3);
+        let mut missing = Vec::new();
+        let mut events = 0;
+        for k in 1..=30 {
+            let st = rig.advance(&mut sim, 100, 0.1).unwrap();
+            events += rig.events().len();
+            let m = rig.measure(st);
+            assert!(m.gauge.is_some());
+            if m.encoder.is_none() {
+                missing.push(k);
+            }
+        }
+        assert_eq!(missing, (11..=20).collect::<Vec<_>>());
+        assert_eq!(events, 2);
+    }
+
     /// The gauge reads the midspan's outer-fibre bending strain within
     /// half a count (noise-free), while the rod rings under a torque.
     #[test]
