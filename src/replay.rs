@@ -71,6 +71,15 @@ pub enum ReplayError {
         #[source]
         source: CdrError,
     },
+    /// A recorded state contradicts itself or the run (a damaged bag
+    /// whose checksums did not catch it).
+    #[error("mechanism_state message {index} is not a state of this run: {why}")]
+    Inconsistent {
+        /// Its position among the messages of the bag.
+        index: usize,
+        /// What is wrong.
+        why: String,
+    },
     /// A recorded fault is not one the rig knows.
     #[error("rig_faults message {index} is not a valid fault")]
     Fault {
@@ -154,6 +163,10 @@ pub fn replay(bag: BagReader, params: &Params) -> Result<ReplayReport, ReplayErr
             _ => continue,
         }
         let rec = decode_state(&m.data).map_err(fail)?;
+        check_state(&rec, &sim).map_err(|why| ReplayError::Inconsistent {
+            index: index - 1,
+            why,
+        })?;
         if rec.solver_status != MechanismState::STATUS_RUNNING {
             // A tripped or paused state does not advance.
             continue;
@@ -194,6 +207,36 @@ pub fn replay(bag: BagReader, params: &Params) -> Result<ReplayReport, ReplayErr
         return Err(ReplayError::NoStates);
     }
     Ok(report)
+}
+
+/// The most solver steps between two recorded states: 100 s of simulated
+/// time at 10 µs. The node publishes every tick (a snapshot it drops in
+/// real time is a tick or a few); a larger jump is a damaged step count,
+/// which replay would otherwise spend hours computing.
+const MAX_JUMP: u64 = 10_000_000;
+
+/// Whether a recorded state is one the replay can reach: its stamp is its
+/// step's time (to the stamp's nanosecond) and it is not far ahead.
+fn check_state(rec: &MechanismState, sim: &Simulator) -> Result<(), String> {
+    let t = rec.step as f64 * sim.dt();
+    let stamp = rec.header.stamp.seconds();
+    // Written so that a NaN stamp fails too.
+    let close = (stamp - t).abs() <= 1e-6;
+    if !close {
+        return Err(format!(
+            "its stamp {stamp} s is not the time of its step {} ({t} s)",
+            rec.step
+        ));
+    }
+    let now = sim.state().step;
+    if rec.step > now && rec.step - now > MAX_JUMP {
+        return Err(format!(
+            "its step {} is {} steps past the last state's {now} (more than {MAX_JUMP})",
+            rec.step,
+            rec.step - now
+        ));
+    }
+    Ok(())
 }
 
 /// Re-applies a recorded fault event where it came from the service (the
@@ -347,6 +390,28 @@ fn compare(rec: &MechanismState, sim: &Simulator, strength: &Strength) -> Option
 mod tests {
     use super::*;
     use crate::ros::msgs::encode;
+
+    /// A state whose step is not its stamp's (a damaged step count) and
+    /// one far ahead are refused before replay spends time on them; a
+    /// state of the run passes.
+    #[test]
+    fn a_state_must_be_one_of_the_run() {
+        let sim = Simulator::new(&crate::model::ModelConfig::paper_max_stiffness()).unwrap();
+        let at = |step: u64, t: f64| MechanismState {
+            step,
+            header: crate::ros::msgs::Header {
+                stamp: crate::ros::msgs::Time::from_seconds(t),
+                frame_id: String::new(),
+            },
+            ..MechanismState::default()
+        };
+        assert!(check_state(&at(100, 1e-3), &sim).is_ok());
+        let e = check_state(&at(1 << 40, 1e-3), &sim).unwrap_err();
+        assert!(e.contains("is not the time of its step"), "{e}");
+        let far = MAX_JUMP + 1;
+        let e = check_state(&at(far, far as f64 * 1e-5), &sim).unwrap_err();
+        assert!(e.contains("steps past"), "{e}");
+    }
 
     /// A sample of flexcrank 0.1's MechanismState ends at
     /// `status_message`: it is the new layout's bytes less the trailing

@@ -368,6 +368,11 @@ fn exit_codes_follow_the_kind_of_error() {
         .unwrap();
     let state = MechanismState {
         step: 100,
+        // Step 100's time (replay refuses a stamp that is not its step's).
+        header: flexcrank::ros::msgs::Header {
+            stamp: flexcrank::ros::msgs::Time::from_seconds(100.0 * params.model.dt),
+            frame_id: String::new(),
+        },
         torque_command: f64::NAN,
         dof_names: vec!["u2".into()],
         ..MechanismState::default()

@@ -28,10 +28,22 @@ pub struct Recorded {
     pub data: Vec<u8>,
 }
 
+/// The longest record (or decompressed chunk) a file of `len` bytes may
+/// hold: 64 times the file (zstd packs the node's messages ~10 to 1), at
+/// least 64 MiB and at most 1 GiB. A length field that claims more is
+/// damage, refused before anything of that size is allocated.
+fn record_length_limit(len: u64) -> usize {
+    let limit = len.saturating_mul(64).clamp(64 << 20, 1 << 30);
+    usize::try_from(limit).unwrap_or(usize::MAX)
+}
+
 /// Streams the messages of a bag directory's MCAP file in file order.
 pub struct BagReader {
     path: PathBuf,
     file: File,
+    /// Bytes of the file not yet read: no read asks for more (a length
+    /// read from a damaged file is not trusted beyond what is there).
+    left: u64,
     reader: LinearReader,
     lenient: bool,
     schemas: HashMap<u16, (String, String)>,
@@ -40,6 +52,12 @@ pub struct BagReader {
     config_yaml: Option<String>,
     pending: Option<Recorded>,
     truncated: bool,
+    /// Where and why a lenient read stopped.
+    stopped: Option<String>,
+    /// The file's size, bytes.
+    size: u64,
+    /// Messages yielded so far.
+    yielded: usize,
     done: bool,
 }
 
@@ -55,12 +73,25 @@ impl BagReader {
     pub fn open(dir: &Path, lenient: bool) -> Result<Self, BagError> {
         let path = mcap_file(dir)?;
         let file = File::open(&path).map_err(io("cannot open", &path))?;
+        let left = file
+            .metadata()
+            .map_err(io("cannot read the size of", &path))?
+            .len();
+        // Every chunk's CRC is checked before any of its records is
+        // yielded: checked at its end only, a damaged message would be
+        // replayed first and reported as a divergence, or recovered as if
+        // it were good. A lenient read stops before a damaged chunk as
+        // before a torn one; what it keeps is what the recorder had
+        // flushed (a flush ends a chunk) up to the damage.
         let options = LinearReaderOptions::default()
-            .with_validate_chunk_crcs(!lenient)
-            .with_skip_end_magic(lenient);
+            .with_validate_chunk_crcs(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_skip_end_magic(lenient)
+            .with_record_length_limit(record_length_limit(left));
         let mut r = BagReader {
             path,
             file,
+            left,
             reader: LinearReader::new_with_options(options),
             lenient,
             schemas: HashMap::new(),
@@ -69,6 +100,9 @@ impl BagReader {
             config_yaml: None,
             pending: None,
             truncated: false,
+            stopped: None,
+            size: left,
+            yielded: 0,
             done: false,
         };
         r.pending = r.next_message().transpose()?;
@@ -96,6 +130,12 @@ impl BagReader {
         self.truncated
     }
 
+    /// Where and why lenient reading stopped, if it did: after which
+    /// message, within which bytes of the file, and the damage found.
+    pub fn stopped(&self) -> Option<&str> {
+        self.stopped.as_deref()
+    }
+
     fn damaged(&mut self, source: mcap::McapError) -> Option<Result<Recorded, BagError>> {
         self.done = true;
         if matches!(source, mcap::McapError::BadMagic) {
@@ -106,6 +146,11 @@ impl BagReader {
             }))
         } else if self.lenient {
             self.truncated = true;
+            let read = self.size - self.left;
+            self.stopped = Some(format!(
+                "after message {}, in the file's bytes up to {read} of {}: {source}",
+                self.yielded, self.size
+            ));
             None
         } else {
             Some(Err(BagError::Damaged {
@@ -127,9 +172,16 @@ impl BagReader {
             };
             let (opcode, data) = match event {
                 LinearReadEvent::ReadRequest(need) => {
-                    let buf = self.reader.insert(need);
+                    // Past the file's end there is nothing to read: the
+                    // reader then sees its end (a read of 0) and says
+                    // the file is cut short.
+                    let want = need.min(usize::try_from(self.left).unwrap_or(usize::MAX));
+                    let buf = self.reader.insert(want);
                     match self.file.read(buf) {
-                        Ok(n) => self.reader.notify_read(n),
+                        Ok(n) => {
+                            self.left = self.left.saturating_sub(n as u64);
+                            self.reader.notify_read(n)
+                        }
                         Err(source) => {
                             self.done = true;
                             return Some(Err(BagError::Io {
@@ -183,6 +235,7 @@ impl BagReader {
                             header.channel_id,
                         ));
                     };
+                    self.yielded += 1;
                     return Some(Ok(Recorded {
                         topic,
                         log_ns: header.log_time,

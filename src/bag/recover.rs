@@ -10,12 +10,18 @@ use super::{io, BagError, BagReader, BagWriter};
 use crate::files::write_atomic;
 
 /// What a recovery kept.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Recovered {
     /// Messages kept.
     pub messages: usize,
-    /// Whether the file had been cut short (its torn end was dropped).
+    /// Whether the file had been cut short or damaged (what follows the
+    /// damage was dropped).
     pub truncated: bool,
+    /// Where and why reading stopped, when it did.
+    pub stopped: Option<String>,
+    /// Where the damaged file was kept (it is never overwritten), when the
+    /// file needed recovering.
+    pub kept: Option<std::path::PathBuf>,
 }
 
 /// Recovers the bag in `dir` in place.
@@ -44,9 +50,22 @@ pub fn recover(dir: &Path) -> Result<Recovered, BagError> {
         messages += 1;
     }
     let truncated = reader.truncated();
+    let stopped = reader.stopped().map(str::to_string);
     drop(reader);
     w.finish()?;
     let staged = staging.join(file_name_for(&staging));
+    // The damaged file is kept beside the new one (a second name for it,
+    // or a copy), never overwritten: what recovery could not read may
+    // still be read by other means.
+    let kept = if truncated {
+        let keep = free_name(&original);
+        if std::fs::hard_link(&original, &keep).is_err() {
+            std::fs::copy(&original, &keep).map_err(io("cannot keep a copy of", &original))?;
+        }
+        Some(keep)
+    } else {
+        None
+    };
     std::fs::rename(&staged, &original).map_err(io("cannot replace", &original))?;
     let meta = std::fs::read_to_string(staging.join("metadata.yaml"))
         .map_err(io("cannot read", &staging))?;
@@ -61,5 +80,19 @@ pub fn recover(dir: &Path) -> Result<Recovered, BagError> {
     Ok(Recovered {
         messages,
         truncated,
+        stopped,
+        kept,
     })
+}
+
+/// `FILE.damaged`, or `FILE.damaged.N` for the first N free.
+fn free_name(file: &Path) -> std::path::PathBuf {
+    let base = file.with_extension("mcap.damaged");
+    let mut name = base.clone();
+    let mut n = 1;
+    while name.exists() {
+        name = std::path::PathBuf::from(format!("{}.{n}", base.display()));
+        n += 1;
+    }
+    name
 }

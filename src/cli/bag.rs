@@ -33,16 +33,13 @@ pub fn run(a: BagArgs) -> anyhow::Result<()> {
                 return Err(BadInput(format!("{} is not a bag directory", dir.display())).into());
             }
             let r = bag::recover(&dir)?;
-            println!(
-                "{}: {} messages kept{}",
-                dir.display(),
-                r.messages,
-                if r.truncated {
-                    " (the file was cut short; its torn end was dropped)"
-                } else {
-                    ""
-                }
-            );
+            println!("{}: {} messages kept", dir.display(), r.messages);
+            if let Some(why) = &r.stopped {
+                println!("  reading stopped {why}; what follows was dropped");
+            }
+            if let Some(kept) = &r.kept {
+                println!("  the damaged file is kept as {}", kept.display());
+            }
             Ok(())
         }
     }
@@ -73,8 +70,10 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
                     a.bag.display()
                 ))
             })?;
-            Params::from_yaml(yaml, "flexcrank")
-                .context(BadInput("the config stored in the bag is not valid".into()))?
+            Params::from_yaml(yaml, "flexcrank").context(BadInput(format!(
+                "the config stored in {} is not valid",
+                a.bag.display()
+            )))?
         }
     };
     let report = flexcrank::replay::replay(reader, &config)?;

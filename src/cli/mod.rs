@@ -140,6 +140,8 @@ fn exit_code(e: &anyhow::Error) -> u8 {
                             r,
                             flexcrank::replay::ReplayError::NoStates
                                 | flexcrank::replay::ReplayError::Decode { .. }
+                                | flexcrank::replay::ReplayError::Inconsistent { .. }
+                                | flexcrank::replay::ReplayError::Fault { .. }
                         )
                     })
         });

@@ -148,6 +148,7 @@ pub fn diagnostics(
                     "joint_commands_refused",
                     c.joint_refused.load(Ordering::Relaxed),
                 ),
+                kv("commands_malformed", c.malformed.load(Ordering::Relaxed)),
                 kv("outputs_dropped", d.dropped_outputs),
                 kv("watchdog", watchdog),
                 kv("sim_time_s", format!("{:.6}", d.sim_time)),

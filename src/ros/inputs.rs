@@ -11,7 +11,7 @@ use futures::StreamExt;
 use ros2_client::{MessageInfo, Subscription};
 
 use super::convert::crank_effort;
-use super::msgs::{Float64, JointState};
+use super::msgs::{Checked, Float64, JointState, Strict};
 use super::recorder::{wall_ns, Recorder};
 use super::ticker::Commands;
 use super::topics::Topic;
@@ -58,6 +58,30 @@ impl CommandPath {
                 }
             }
             None => c.set(clipped),
+        }
+    }
+}
+
+/// The torque_command subscription, decoded strictly.
+pub type TorqueSub = Subscription<Checked<Float64>>;
+/// The joint_commands subscription, decoded strictly.
+pub type JointSub = Subscription<Checked<JointState>>;
+
+impl CommandPath {
+    /// Counts a sample on `topic` that is not its type's layout (or does
+    /// not decode at all: `why`), logged once a second; nothing is applied.
+    pub fn malformed(&self, topic: &str, why: &str) {
+        let c = &self.counts;
+        c.received.fetch_add(1, Ordering::Relaxed);
+        c.rejected.fetch_add(1, Ordering::Relaxed);
+        let n = c.malformed.fetch_add(1, Ordering::Relaxed) + 1;
+        if let Ok(mut last) = self.last_warn.lock() {
+            if last.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
+                log::warn!(
+                    "refused a malformed sample on {topic}: {why} ({n} malformed so far); holding the last good command"
+                );
+                *last = Some(Instant::now());
+            }
         }
     }
 }
@@ -115,31 +139,31 @@ fn accept_joint(
 
 /// `torque_command` as a task, each value as it comes (lockstep: each
 /// command is a tick, which the tick thread waits for).
-pub async fn torque_commands(
-    sub: Subscription<Float64>,
-    path: Arc<CommandPath>,
-    rec: Option<Recorder>,
-) {
-    let stream = sub.async_stream();
+pub async fn torque_commands(sub: TorqueSub, path: Arc<CommandPath>, rec: Option<Recorder>) {
+    let stream = sub.async_stream_seed(Strict::new());
     futures::pin_mut!(stream);
     while let Some(r) = stream.next().await {
-        let Ok((msg, info)) = r else { continue };
-        accept_torque(&path, &rec, &msg, &info);
+        match r {
+            Ok((Checked::Valid(msg), info)) => accept_torque(&path, &rec, &msg, &info),
+            Ok((Checked::Malformed(why), _)) => path.malformed("torque_command", &why),
+            Err(e) => path.malformed("torque_command", &format!("{e:?}")),
+        }
     }
 }
 
 /// `joint_commands` as a task (lockstep), as [`torque_commands`].
-pub async fn joint_commands(
-    sub: Subscription<JointState>,
-    path: Arc<CommandPath>,
-    rec: Option<Recorder>,
-) {
-    let stream = sub.async_stream();
+pub async fn joint_commands(sub: JointSub, path: Arc<CommandPath>, rec: Option<Recorder>) {
+    let stream = sub.async_stream_seed(Strict::new());
     futures::pin_mut!(stream);
     let mut last_warn: Option<Instant> = None;
     while let Some(r) = stream.next().await {
-        let Ok((msg, info)) = r else { continue };
-        accept_joint(&path, &rec, &msg, &info, &mut last_warn);
+        match r {
+            Ok((Checked::Valid(msg), info)) => {
+                accept_joint(&path, &rec, &msg, &info, &mut last_warn)
+            }
+            Ok((Checked::Malformed(why), _)) => path.malformed("joint_commands", &why),
+            Err(e) => path.malformed("joint_commands", &format!("{e:?}")),
+        }
     }
 }
 
@@ -155,8 +179,8 @@ const POLL_MAX: usize = 256;
 /// arrived either way. Within one tick, joint_commands' messages are
 /// taken after torque_command's, so that its value wins.
 pub struct CommandPoll {
-    torque: Subscription<Float64>,
-    joint: Subscription<JointState>,
+    torque: TorqueSub,
+    joint: JointSub,
     path: Arc<CommandPath>,
     rec: Option<Recorder>,
     last_warn: Option<Instant>,
@@ -165,8 +189,8 @@ pub struct CommandPoll {
 impl CommandPoll {
     /// The poll of these subscriptions into `path`, recording to `rec`.
     pub fn new(
-        torque: Subscription<Float64>,
-        joint: Subscription<JointState>,
+        torque: TorqueSub,
+        joint: JointSub,
         path: Arc<CommandPath>,
         rec: Option<Recorder>,
     ) -> Self {
@@ -184,26 +208,30 @@ impl CommandPoll {
     /// tasks skip it).
     pub fn poll(&mut self) {
         let (path, rec) = (&self.path, &self.rec);
-        drain(&self.torque, |msg, info| {
+        drain(&self.torque, path, "torque_command", |msg, info| {
             accept_torque(path, rec, &msg, &info)
         });
         let last_warn = &mut self.last_warn;
-        drain(&self.joint, |msg, info| {
+        drain(&self.joint, path, "joint_commands", |msg, info| {
             accept_joint(path, rec, &msg, &info, last_warn)
         });
     }
 }
 
-/// Takes up to [`POLL_MAX`] samples waiting in `sub`, each to `accept`.
+/// Takes up to [`POLL_MAX`] samples waiting in `sub`, each valid one to
+/// `accept`; the others are counted on `path` as malformed.
 fn drain<M: 'static + serde::de::DeserializeOwned>(
-    sub: &Subscription<M>,
+    sub: &Subscription<Checked<M>>,
+    path: &CommandPath,
+    topic: &str,
     mut accept: impl FnMut(M, MessageInfo),
 ) {
     for _ in 0..POLL_MAX {
-        match sub.take() {
-            Ok(Some((msg, info))) => accept(msg, info),
+        match sub.take_seed(Strict::new()) {
+            Ok(Some((Checked::Valid(msg), info))) => accept(msg, info),
+            Ok(Some((Checked::Malformed(why), _))) => path.malformed(topic, &why),
             Ok(None) => break,
-            Err(_) => continue,
+            Err(e) => path.malformed(topic, &format!("{e:?}")),
         }
     }
 }

@@ -17,7 +17,9 @@ use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceT
 
 use super::args::Names;
 use super::convert::StateContext;
-use super::inputs::{joint_commands, torque_commands, CommandPath, CommandPoll};
+use super::inputs::{
+    joint_commands, torque_commands, CommandPath, CommandPoll, JointSub, TorqueSub,
+};
 use super::msgs::*;
 use super::outputs::Outputs;
 use super::pacer::{hold_cpu_latency, pin_to, AffinityError, LatencyError};
@@ -456,8 +458,8 @@ struct CommandInputs {
 /// command.
 fn command_inputs(
     nc: &NodeConfig,
-    torque_command: ros2_client::Subscription<Float64>,
-    joint_commands_sub: ros2_client::Subscription<JointState>,
+    torque_command: TorqueSub,
+    joint_commands_sub: JointSub,
     recorder: Option<Recorder>,
 ) -> CommandInputs {
     let commands = Arc::new(Commands::default());
@@ -643,8 +645,8 @@ where
 /// Every DDS endpoint of the node, created from the topic table.
 struct Endpoints {
     resolved: HashMap<Topic, String>,
-    torque_command: ros2_client::Subscription<Float64>,
-    joint_commands: ros2_client::Subscription<JointState>,
+    torque_command: TorqueSub,
+    joint_commands: JointSub,
     joint_states: ros2_client::Publisher<JointState>,
     mechanism_state: ros2_client::Publisher<MechanismState>,
     clock: Option<ros2_client::Publisher<Clock>>,
@@ -686,8 +688,8 @@ impl Endpoints {
             topics: &topics,
             resolved: &resolved,
         };
-        let torque_command = table.subscription::<Float64>(node, Topic::TorqueCommand)?;
-        let joint_commands = table.subscription::<JointState>(node, Topic::JointCommands)?;
+        let torque_command = table.subscription(node, Topic::TorqueCommand)?;
+        let joint_commands = table.subscription(node, Topic::JointCommands)?;
         let joint_states = table.publisher(node, Topic::JointStates)?;
         let mechanism_state = table.publisher(node, Topic::MechanismState)?;
         let clock = if nc.publish_clock {
@@ -758,7 +760,7 @@ impl Table<'_> {
         create(&what, node.create_publisher(&self.topics[&t], None))
     }
 
-    fn subscription<M: 'static + serde::de::DeserializeOwned>(
+    fn subscription<M: 'static>(
         &self,
         node: &mut ros2_client::Node,
         t: Topic,

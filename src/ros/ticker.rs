@@ -36,6 +36,10 @@ pub struct Commands {
     /// joint_commands messages refused (no crank_joint effort, mismatched
     /// arrays, a NaN); also counted in `received` and `rejected`.
     pub joint_refused: AtomicU64,
+    /// Samples on either topic that are not their type's layout or do not
+    /// decode (a peer publishing another type under our type's name);
+    /// also counted in `received` and `rejected`.
+    pub malformed: AtomicU64,
 }
 
 impl Commands {

@@ -9,10 +9,12 @@ mod cdr;
 mod flexcrank;
 mod geometry;
 mod std;
+mod strict;
 mod viz;
 
 pub use self::cdr::{decode, encode, CdrError, CDR_LE_HEADER};
 pub use self::flexcrank::*;
 pub use self::geometry::*;
 pub use self::std::*;
+pub use self::strict::{Checked, Strict};
 pub use self::viz::*;

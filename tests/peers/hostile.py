@@ -1,0 +1,77 @@
+"""A hostile peer from another DDS vendor (Cyclone DDS, Python): samples
+whose type names claim std_msgs/Float64 and sensor_msgs/JointState, on
+the node's command topics, in layouts that differ:
+
+- torque_command: a string where the f64 is ("hello world", whose bytes
+  would read as a huge finite number), and a single byte;
+- joint_commands: a header, then a name sequence claiming 2^31 - 1
+  entries, then a few bytes.
+
+Each kind goes out COUNT times, 10 ms apart, once its writer has matched
+the node's reader (samples before discovery are lost). Prints the counts
+sent as JSON.
+
+usage: hostile.py COUNT
+"""
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import int32, uint8, uint32
+from cyclonedds.pub import DataWriter
+from cyclonedds.topic import Topic
+
+COUNT = int(sys.argv[1])
+DOMAIN = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+
+
+@dataclass
+class StringAsFloat64(IdlStruct, typename="std_msgs::msg::dds_::Float64_"):
+    data: str
+
+
+@dataclass
+class ByteAsFloat64(IdlStruct, typename="std_msgs::msg::dds_::Float64_"):
+    data: uint8
+
+
+@dataclass
+class HugeJointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+    sec: int32
+    nanosec: uint32
+    frame_id: str
+    claimed_names: uint32
+    tail: str
+
+
+def send(topic, sample):
+    # A participant per layout: one participant cannot hold two types of
+    # one name.
+    dp = DomainParticipant(DOMAIN)
+    w = DataWriter(dp, Topic(dp, topic, type(sample)))
+    end = time.monotonic() + 20.0
+    while not w.get_matched_subscriptions() and time.monotonic() < end:
+        time.sleep(0.01)
+    if not w.get_matched_subscriptions():
+        return 0
+    # Give the reader's side of the match a moment to complete too.
+    time.sleep(0.2)
+    for _ in range(COUNT):
+        w.write(sample)
+        time.sleep(0.01)
+    time.sleep(0.2)
+    return COUNT
+
+
+sent = {
+    "string": send("rt/torque_command", StringAsFloat64(data="hello world")),
+    "byte": send("rt/torque_command", ByteAsFloat64(data=7)),
+    "huge": send("rt/joint_commands",
+                 HugeJointState(sec=1, nanosec=2, frame_id="", claimed_names=0x7FFFFFFF,
+                                tail="abcdefgh")),
+}
+print(json.dumps(sent), flush=True)
