@@ -148,3 +148,115 @@ async fn a_killed_controller_is_timed_out_and_churn_leaves_no_trace() {
     assert_eq!(code, Some(0), "{}", node.stderr());
     watch.close().await;
 }
+
+/// The node dies while a controller runs and while it records: SIGKILL,
+/// `bag recover`, and a restart. The restarted node refuses to record
+/// over the old bag without `--overwrite`, and the controller that kept
+/// running (an rclpy process, never restarted) drives the new node, as a
+/// watcher that kept running sees.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
+async fn a_killed_node_comes_back_to_its_running_controller() {
+    let hil = repo().join("config/hil.yaml");
+    let ideal = repo().join("tests/data/ideal-rig.yaml");
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = tmp.path().join("run");
+    let node_args = |record: &str| -> Vec<String> {
+        [
+            "node",
+            "--config",
+            hil.to_str().unwrap(),
+            "--record",
+            record,
+            "--ros-args",
+            "--params-file",
+            ideal.to_str().unwrap(),
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let args = node_args(bag.to_str().unwrap());
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut node = start_node(74, &args);
+    let mut ctl = Command::new(python())
+        .arg(repo().join("tests/peers/controller.py"))
+        .arg("0.04")
+        .env("ROS_DOMAIN_ID", "74")
+        .env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start the controller");
+    let mut line = String::new();
+    let mut out = std::io::BufReader::new(ctl.stdout.take().unwrap());
+    tokio::task::block_in_place(|| out.read_line(&mut line)).unwrap();
+    assert_eq!(line.trim(), "driving");
+    // Two /diagnostics reports (a second of the node's wall time, in
+    // which the recorder flushes at least once) while it is driven.
+    let mut watch = RustPeer::new(74, "restart_watch");
+    let ms = watch.states("/mechanism_state");
+    let diag = watch.diagnostics();
+    watch.wait_matched(None, Some(&ms)).await;
+    for _ in 0..2 {
+        next_where(&diag, Duration::from_secs(10), |_| true)
+            .await
+            .expect("a diagnostics report");
+    }
+    let before = next_where(&ms, Duration::from_secs(10), |_| true)
+        .await
+        .expect("a state of the first run")
+        .header
+        .stamp
+        .seconds();
+    // Killed while recording and driven.
+    let (code, _) = stop_in_async(&mut node, libc::SIGKILL);
+    assert_eq!(code, None, "killed by the signal");
+    let rec = flexcrank(&["bag", "recover", bag.to_str().unwrap()]);
+    assert!(
+        rec.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rec.stderr)
+    );
+    let kept = String::from_utf8_lossy(&rec.stdout).into_owned();
+    let n: u64 = kept
+        .split(" messages kept")
+        .next()
+        .and_then(|h| h.split_whitespace().last())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    assert!(n > 0, "the flushed part is kept: {kept}");
+    // The old bag is not overwritten by a restart.
+    let refused = flexcrank(&args);
+    assert_eq!(
+        refused.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("--overwrite"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    // Restarted with a new bag: the running controller drives it.
+    let again = node_args(tmp.path().join("run2").to_str().unwrap());
+    let again: Vec<&str> = again.iter().map(String::as_str).collect();
+    let mut node = start_node(74, &again);
+    // The same watcher, never restarted either, sees the new node's
+    // states with the controller's command in them: states after simulated
+    // time went back (the old node's, still queued, come first).
+    let (mut last, mut restarted) = (before, false);
+    let driven = next_where(&ms, Duration::from_secs(30), |m| {
+        let t = m.header.stamp.seconds();
+        restarted |= t < last;
+        last = t;
+        restarted && m.torque_command == 0.04
+    })
+    .await;
+    assert!(driven.is_some(), "the controller drives the restarted node");
+    ctl.kill().unwrap();
+    ctl.wait().unwrap();
+    let (code, _) = stop_in_async(&mut node, libc::SIGINT);
+    assert_eq!(code, Some(0), "{}", node.stderr());
+    watch.close().await;
+}
