@@ -104,14 +104,18 @@ fn step_does_not_allocate() {
         .unwrap();
     let st = rig.advance(&mut sim, 100, 0.1).unwrap();
     rig.measure(st);
+    let mut last_good = sim.state().clone();
     let before = ALLOCS.load(Ordering::SeqCst);
     let mut events = 0;
     for i in 0..200 {
         let st = rig.advance(&mut sim, 100, 0.1 + 1e-3 * i as f64).unwrap();
         events += rig.events().len();
+        // The tick loop's copy of the state it keeps as the last good one.
+        last_good.clone_from(st);
         let m = rig.measure(st);
         assert!(m.encoder.is_some() && m.gauge.is_some());
     }
+    assert_eq!(&last_good, sim.state());
     let after = ALLOCS.load(Ordering::SeqCst);
     assert_eq!(events, 3, "the derating's end, the fault's start and end");
     assert_eq!(

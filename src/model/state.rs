@@ -30,7 +30,9 @@ pub struct NodeInfo {
 }
 
 /// The mechanism's state after a step (SI units; angles not wrapped).
-#[derive(Debug, Clone, PartialEq)]
+/// `clone_from` reuses the target's vectors, so that the tick loop's copy
+/// of each tick's state allocates nothing.
+#[derive(Debug, PartialEq)]
 pub struct State {
     /// Steps taken since the start or the last reset.
     pub step: u64,
@@ -69,7 +71,61 @@ pub struct State {
     pub mid_defl: f64,
 }
 
+impl Clone for State {
+    fn clone(&self) -> Self {
+        let mut out = State {
+            elastic: Vec::with_capacity(self.elastic.len()),
+            elastic_rate: Vec::with_capacity(self.elastic_rate.len()),
+            nodes: Vec::with_capacity(self.nodes.len()),
+            ..State::scalars_of(self)
+        };
+        out.clone_from(self);
+        out
+    }
+
+    fn clone_from(&mut self, s: &Self) {
+        self.elastic.clone_from(&s.elastic);
+        self.elastic_rate.clone_from(&s.elastic_rate);
+        self.nodes.clone_from(&s.nodes);
+        let vectors = (
+            std::mem::take(&mut self.elastic),
+            std::mem::take(&mut self.elastic_rate),
+            std::mem::take(&mut self.nodes),
+        );
+        *self = State {
+            elastic: vectors.0,
+            elastic_rate: vectors.1,
+            nodes: vectors.2,
+            ..State::scalars_of(s)
+        };
+    }
+}
+
 impl State {
+    /// `s`'s scalars with empty vectors (which do not allocate). Every
+    /// field but the three vectors is named here, so that a new field
+    /// cannot be left out of a clone: the struct literal would not build.
+    fn scalars_of(s: &State) -> State {
+        State {
+            step: s.step,
+            time: s.time,
+            phi: s.phi,
+            omega: s.omega,
+            alpha: s.alpha,
+            psi: s.psi,
+            psi_dot: s.psi_dot,
+            rod_origin: s.rod_origin,
+            slider_x: s.slider_x,
+            slider_v: s.slider_v,
+            torque: s.torque,
+            torque_command: s.torque_command,
+            elastic: Vec::new(),
+            elastic_rate: Vec::new(),
+            nodes: Vec::new(),
+            mid_defl: s.mid_defl,
+        }
+    }
+
     /// Whether every number of the state is finite.
     pub fn is_finite(&self) -> bool {
         let scalars = [
