@@ -181,17 +181,18 @@ pub fn replay(bag: BagReader, params: &Params) -> Result<ReplayReport, ReplayErr
         // Tick by tick, as the node ran (the rig measures at each).
         while sim.state().step < rec.step {
             let steps = per_tick.min(rec.step - sim.state().step);
-            match rig.advance(&mut sim, steps, rec.torque_command) {
+            let failed = match rig.advance(&mut sim, steps, rec.torque_command) {
                 Ok(st) => {
-                    let st = st.clone();
-                    rig.measure(&st);
+                    rig.measure(st);
+                    None
                 }
-                Err(source) => {
-                    return Err(ReplayError::Step {
-                        step: sim.state().step + 1,
-                        source,
-                    })
-                }
+                Err(source) => Some(source),
+            };
+            if let Some(source) = failed {
+                return Err(ReplayError::Step {
+                    step: sim.state().step + 1,
+                    source,
+                });
             }
         }
         report.states += 1;

@@ -26,6 +26,25 @@ fn churn() -> usize {
         .unwrap_or(12)
 }
 
+/// tests/peers/controller.py holding `torque` on `domain`, once the node
+/// has applied it (the peer's "driving" line); the caller kills it.
+fn driving_controller(domain: u16, torque: &str) -> std::process::Child {
+    let mut ctl = Command::new(python())
+        .arg(repo().join("tests/peers/controller.py"))
+        .arg(torque)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start the controller");
+    let mut line = String::new();
+    let mut out = std::io::BufReader::new(ctl.stdout.take().unwrap());
+    tokio::task::block_in_place(|| out.read_line(&mut line)).unwrap();
+    assert_eq!(line.trim(), "driving");
+    ctl
+}
+
 /// Threads and open file descriptors of a process.
 fn resources(pid: i32) -> (usize, usize) {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
@@ -41,37 +60,15 @@ fn resources(pid: i32) -> (usize, usize) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 async fn a_killed_controller_is_timed_out_and_churn_leaves_no_trace() {
-    let hil = repo().join("config/hil.yaml");
-    let ideal = repo().join("tests/data/ideal-rig.yaml");
-    let mut node = start_node(
-        73,
-        &[
-            "node",
-            "--config",
-            hil.to_str().unwrap(),
-            "--ros-args",
-            "--params-file",
-            ideal.to_str().unwrap(),
-        ],
-    );
+    let args = hil_ideal_args(&[], &[]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut node = start_node(73, &args);
     let mut watch = RustPeer::new(73, "churn_watch");
     let ms = watch.states("/mechanism_state");
     watch.wait_matched(None, Some(&ms)).await;
 
     // 1. An rclpy controller drives, and is killed.
-    let mut ctl = Command::new(python())
-        .arg(repo().join("tests/peers/controller.py"))
-        .arg("0.05")
-        .env("ROS_DOMAIN_ID", "73")
-        .env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("start the controller");
-    let mut line = String::new();
-    let mut out = std::io::BufReader::new(ctl.stdout.take().unwrap());
-    tokio::task::block_in_place(|| out.read_line(&mut line)).unwrap();
-    assert_eq!(line.trim(), "driving");
+    let mut ctl = driving_controller(73, "0.05");
     ctl.kill().unwrap();
     ctl.wait().unwrap();
     // The last state with its command, then the first without: the
@@ -157,40 +154,13 @@ async fn a_killed_controller_is_timed_out_and_churn_leaves_no_trace() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 async fn a_killed_node_comes_back_to_its_running_controller() {
-    let hil = repo().join("config/hil.yaml");
-    let ideal = repo().join("tests/data/ideal-rig.yaml");
     let tmp = tempfile::tempdir().unwrap();
     let bag = tmp.path().join("run");
-    let node_args = |record: &str| -> Vec<String> {
-        [
-            "node",
-            "--config",
-            hil.to_str().unwrap(),
-            "--record",
-            record,
-            "--ros-args",
-            "--params-file",
-            ideal.to_str().unwrap(),
-        ]
-        .map(String::from)
-        .to_vec()
-    };
+    let node_args = |record: &str| hil_ideal_args(&["--record", record], &[]);
     let args = node_args(bag.to_str().unwrap());
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let mut node = start_node(74, &args);
-    let mut ctl = Command::new(python())
-        .arg(repo().join("tests/peers/controller.py"))
-        .arg("0.04")
-        .env("ROS_DOMAIN_ID", "74")
-        .env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("start the controller");
-    let mut line = String::new();
-    let mut out = std::io::BufReader::new(ctl.stdout.take().unwrap());
-    tokio::task::block_in_place(|| out.read_line(&mut line)).unwrap();
-    assert_eq!(line.trim(), "driving");
+    let mut ctl = driving_controller(74, "0.04");
     // Two /diagnostics reports (a second of the node's wall time, in
     // which the recorder flushes at least once) while it is driven.
     let mut watch = RustPeer::new(74, "restart_watch");

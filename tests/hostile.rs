@@ -21,21 +21,9 @@ use flexcrank::ros::topics::reliable;
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
 async fn foreign_layouts_under_our_type_names_are_refused() {
-    let hil = repo().join("config/hil.yaml");
-    let ideal = repo().join("tests/data/ideal-rig.yaml");
-    let mut node = start_node(
-        71,
-        &[
-            "node",
-            "--config",
-            hil.to_str().unwrap(),
-            "--ros-args",
-            "--params-file",
-            ideal.to_str().unwrap(),
-            "-p",
-            "node.command_timeout:=60.0",
-        ],
-    );
+    let args = hil_ideal_args(&[], &["-p", "node.command_timeout:=60.0"]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut node = start_node(71, &args);
     let mut peer = RustPeer::new(71, "hostile_watch");
     let cmd = peer.commands("/torque_command", reliable(10));
     let ms = peer.states("/mechanism_state");

@@ -382,3 +382,25 @@ pub fn diag_value(d: &flexcrank::ros::msgs::DiagnosticArray, key: &str) -> Strin
         .map(|kv| kv.value.clone())
         .unwrap_or_default()
 }
+
+/// The node's arguments on config/hil.yaml with its rig's instruments
+/// ideal (tests/data/ideal-rig.yaml, for tests of the node's own
+/// handling of commands and states): `node --config hil.yaml`, then
+/// `flags`, then `--ros-args --params-file ideal-rig.yaml` and `ros_args`.
+pub fn hil_ideal_args(flags: &[&str], ros_args: &[&str]) -> Vec<String> {
+    let hil = repo().join("config/hil.yaml");
+    let ideal = repo().join("tests/data/ideal-rig.yaml");
+    let mut a = vec![
+        "node".to_string(),
+        "--config".into(),
+        hil.display().to_string(),
+    ];
+    a.extend(flags.iter().map(|f| f.to_string()));
+    a.extend([
+        "--ros-args".into(),
+        "--params-file".into(),
+        ideal.display().to_string(),
+    ]);
+    a.extend(ros_args.iter().map(|f| f.to_string()));
+    a
+}
