@@ -51,6 +51,10 @@ flexcrank:
       command_timeout: 0.5      # s of simulated time without commands -> command torque 0
       max_speed: 1000.0         # rad/s, overspeed trips the simulation
       qos_depth: 10             # reliable keep-last depth of the publishers
+      ack_window: 60.0          # s of samples a subscriber may leave unacknowledged before the
+                                #   topic stalls for every reader; a crashed one acknowledges
+                                #   nothing until its DDS lease ends (Fast DDS 20 s, RustDDS 50 s).
+                                #   The node holds ~2.3 kB per tick meanwhile
       publish_clock: true       # rosgraph_msgs/Clock on /clock
       busy_wait_us: 0.0         # wake this early and spin to each deadline (CPU for accuracy)
       publish_tf: true          # /tf of the URDF's joints; false: leave it to robot_state_publisher

@@ -46,7 +46,6 @@ use flexcrank::ros::pacer::{hold_cpu_latency, measure_wakeups, pin_to, LATENCY_D
 use flexcrank::ros::params::Params;
 use flexcrank::ros::topics::reliable;
 use futures::{SinkExt, StreamExt};
-use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 
 fn node_exe() -> std::path::PathBuf {
     let me = std::env::current_exe().expect("own path");
@@ -183,15 +182,6 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
     flexcrank::stats::percentile(v, p)
 }
 
-fn value(d: &DiagnosticArray, key: &str) -> f64 {
-    d.status[0]
-        .values
-        .iter()
-        .find(|kv| kv.key == key)
-        .and_then(|kv| kv.value.parse().ok())
-        .unwrap_or(f64::NAN)
-}
-
 struct Peer {
     node: ros2_client::Node,
     cmd: ros2_client::Publisher<Float64>,
@@ -200,35 +190,25 @@ struct Peer {
 }
 
 fn peer(ctx: &ros2_client::Context) -> Peer {
-    let mut node = ctx
-        .new_node(
-            NodeName::new("/", "bench_controller").unwrap(),
-            NodeOptions::new().enable_rosout(false),
-        )
-        .unwrap();
-    let topic = |node: &ros2_client::Node, n: &str, p: &str, t: &str| {
-        node.create_topic(
-            &Name::parse(n).unwrap(),
-            MessageTypeName::new(p, t),
-            &reliable(10),
-        )
-        .unwrap()
-    };
-    let tc = topic(&node, "/torque_command", "std_msgs", "Float64");
+    let mut node = flexcrank::ros::peer::node(ctx, "bench_controller").unwrap();
+    let topic = |n: &str, p: &str, t: &str| flexcrank::ros::peer::topic(&node, n, p, t).unwrap();
+    let tc = topic("/torque_command", "std_msgs", "Float64");
+    let td = topic("/diagnostics", "diagnostic_msgs", "DiagnosticArray");
     // BENCH_BEST_EFFORT=1: the controller reads mechanism_state best
     // effort (no ACKNACK per sample back to the node).
-    let tm = node
-        .create_topic(
-            &Name::parse("/mechanism_state").unwrap(),
-            MessageTypeName::new("flexcrank_msgs", "MechanismState"),
-            &if std::env::var_os("BENCH_BEST_EFFORT").is_some() {
-                flexcrank::ros::topics::best_effort(10)
-            } else {
-                reliable(10)
-            },
-        )
-        .unwrap();
-    let td = topic(&node, "/diagnostics", "diagnostic_msgs", "DiagnosticArray");
+    let qos = if std::env::var_os("BENCH_BEST_EFFORT").is_some() {
+        flexcrank::ros::topics::best_effort(10)
+    } else {
+        reliable(10)
+    };
+    let tm = flexcrank::ros::peer::topic_with(
+        &node,
+        "/mechanism_state",
+        "flexcrank_msgs",
+        "MechanismState",
+        &qos,
+    )
+    .unwrap();
     Peer {
         cmd: node.create_publisher(&tc, None).unwrap(),
         ms: node.create_subscription(&tm, None).unwrap(),
@@ -313,13 +293,13 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
             futures::pin_mut!(s);
             while let Some(Ok((d, _))) = s.next().await {
                 rows.lock().unwrap().push((
-                    value(&d, "tick_lateness_p99_us"),
-                    value(&d, "tick_lateness_max_us"),
-                    value(&d, "overruns"),
-                    value(&d, "real_time_factor"),
-                    value(&d, "bag_dropped"),
+                    flexcrank::ros::peer::diag_number(&d, "tick_lateness_p99_us"),
+                    flexcrank::ros::peer::diag_number(&d, "tick_lateness_max_us"),
+                    flexcrank::ros::peer::diag_number(&d, "overruns"),
+                    flexcrank::ros::peer::diag_number(&d, "real_time_factor"),
+                    flexcrank::ros::peer::diag_number(&d, "bag_dropped"),
                     d.status[0].level,
-                    value(&d, "solver_time_per_tick_mean_us"),
+                    flexcrank::ros::peer::diag_number(&d, "solver_time_per_tick_mean_us"),
                 ));
             }
         })

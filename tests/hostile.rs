@@ -29,8 +29,9 @@ async fn foreign_layouts_under_our_type_names_are_refused() {
     let ms = peer.states("/mechanism_state");
     let diag = peer.diagnostics();
     peer.wait_matched(Some(&cmd), Some(&ms)).await;
+    let rss_before = rss_floor(&node, &diag).await;
     let hostile =
-        std::thread::spawn(|| run_peer(71, "hostile.py", &["50"], Duration::from_secs(120)));
+        std::thread::spawn(|| run_peer(71, "hostile.py", &["50", "5"], Duration::from_secs(120)));
     let mut states = 0usize;
     while !hostile.is_finished() {
         if let Some(m) = next_where(&ms, Duration::from_millis(200), |_| true).await {
@@ -48,18 +49,65 @@ async fn foreign_layouts_under_our_type_names_are_refused() {
         .map(|k| sent[k].as_u64().unwrap())
         .sum();
     assert_eq!(total, 150, "every writer matched: {sent}");
+    let big = sent["big"].as_u64().unwrap();
+    assert_eq!(big, 5, "the 10-MB writer matched: {sent}");
     assert!(states > 100, "the node kept publishing: {states} states");
+    // The small ones all; of the 10-MB ones at least one (joint_commands
+    // keeps the last 1: a newer one may replace one not yet taken).
     let counted = next_where(&diag, Duration::from_secs(10), |d| {
         diag_value(d, "commands_malformed")
             .parse::<u64>()
             .unwrap_or(0)
-            >= total
+            > total
     })
     .await
     .expect("every foreign sample counted as malformed");
-    assert_eq!(
-        diag_value(&counted, "commands_malformed"),
-        total.to_string()
+    let malformed: u64 = diag_value(&counted, "commands_malformed").parse().unwrap();
+    assert!(
+        (total + 1..=total + big).contains(&malformed),
+        "{malformed} malformed of {total} + {big}"
+    );
+    // What the 10-MB samples cost. The node's decoder stops at the 1025th
+    // entry, but RustDDS 0.15.1 reassembles each sample in full first
+    // and then holds most of them for good: measured 3–4 of 5 (30–40 MB) and
+    // 8 of 10, still held 25 s after the peer had left and a good
+    // command had replaced them in the topic's keep-last-1 cache, also
+    // with glibc's mmap threshold fixed (not the allocator's keeping);
+    // docs/ros.md, "Known limits". What holds here: no more than the
+    // reassembled samples themselves, 10.5 MB each (payload and
+    // fragment headers), and 2 MiB of slack; a decode of the claimed
+    // length would add 10 MB more per sample.
+    let good = peer.publisher::<flexcrank::ros::msgs::JointState>(
+        "/joint_commands",
+        "sensor_msgs",
+        "JointState",
+        reliable(1),
+    );
+    tokio::time::timeout(
+        Duration::from_secs(10),
+        good.wait_for_subscription(&peer.node),
+    )
+    .await
+    .expect("the node subscribes to joint_commands");
+    good.publish(flexcrank::ros::msgs::JointState {
+        name: vec!["crank_joint".into()],
+        effort: vec![0.0],
+        ..Default::default()
+    })
+    .unwrap();
+    next_where(&diag, Duration::from_secs(10), |d| {
+        diag_value(d, "joint_commands_received")
+            .parse::<u64>()
+            .unwrap_or(0)
+            >= 1
+    })
+    .await
+    .expect("the good joint command arrives");
+    let rss_after = rss_floor(&node, &diag).await;
+    eprintln!("RSS before the hostile peer {rss_before} kB, after {rss_after} kB");
+    assert!(
+        rss_after <= rss_before + 2048 + 10_752 * big,
+        "RSS {rss_before} kB → {rss_after} kB"
     );
     assert_eq!(diag_value(&counted, "commands_saturated"), "0");
     // The node still takes a good command.
@@ -79,6 +127,10 @@ async fn foreign_layouts_under_our_type_names_are_refused() {
     assert!(
         err.contains("refused a malformed sample on joint_commands"),
         "{err}"
+    );
+    assert!(
+        err.contains("JointState.position: more than 1024 entries"),
+        "the 10-MB JointState is refused by its bound: {err}"
     );
     assert!(!err.contains("panicked"), "{err}");
     peer.close().await;

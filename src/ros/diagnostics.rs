@@ -5,6 +5,7 @@
 use std::sync::atomic::Ordering;
 
 use super::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
+use super::outputs::RefusedReport;
 use super::recorder::RecordStatus;
 use super::ticker::{Commands, Diag, Status};
 use crate::model::TorqueSource;
@@ -20,6 +21,7 @@ fn kv(key: &str, value: impl ToString) -> KeyValue {
 pub fn diagnostics(
     d: &Diag,
     c: &Commands,
+    refused: &RefusedReport,
     hw: &str,
     source: TorqueSource,
     bag: Option<&RecordStatus>,
@@ -45,6 +47,18 @@ pub fn diagnostics(
         Status::Running if d.watchdog && (hil || d.commanded) => (
             DiagnosticStatus::WARN,
             "watchdog: no torque command within command_timeout, command torque is 0".to_string(),
+        ),
+        Status::Running if !refused.period.is_empty() => (
+            DiagnosticStatus::WARN,
+            format!(
+                "publishing stalled on {}: a subscriber has left node.ack_window of samples unacknowledged (a crashed peer, until its DDS lease ends), and those samples are lost for every reader",
+                refused
+                    .period
+                    .iter()
+                    .map(|(t, n)| format!("{t} ({n} lost)"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
         ),
         Status::Running if !d.fault_events.is_empty() || !d.faults_active.is_empty() => (
             DiagnosticStatus::WARN,
@@ -150,6 +164,16 @@ pub fn diagnostics(
                 ),
                 kv("commands_malformed", c.malformed.load(Ordering::Relaxed)),
                 kv("outputs_dropped", d.dropped_outputs),
+                kv("publications_refused", refused.total),
+                kv(
+                    "subscribers",
+                    refused
+                        .subscribers
+                        .iter()
+                        .map(|(t, n)| format!("{t} {n}"))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                ),
                 kv("watchdog", watchdog),
                 kv("sim_time_s", format!("{:.6}", d.sim_time)),
                 kv("crank_speed_rad_s", format!("{:.4}", d.omega)),

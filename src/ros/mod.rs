@@ -8,7 +8,8 @@
 //!   node's settings;
 //! - [`pacer`]: absolute-deadline timing; [`ticker`]: the tick loop;
 //!   [`inputs`]: commands in; [`outputs`]: states out; [`services`];
-//!   [`recorder`]; [`node`]: the node itself, wiring them.
+//!   [`recorder`]; [`node`]: the node itself, wiring them; [`peer`]: a
+//!   ros2-client node and topics for programs that talk to it.
 
 pub mod args;
 pub mod convert;
@@ -19,6 +20,7 @@ pub mod node;
 pub mod outputs;
 pub mod pacer;
 pub mod params;
+pub mod peer;
 pub mod recorder;
 pub mod schemas;
 pub mod services;

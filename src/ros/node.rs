@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::dds::rustdds::{DomainParticipant, DomainParticipantBuilder, TopicKind};
 use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceTypeName};
 
 use super::args::Names;
@@ -188,7 +188,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     let mut node = create_node(&context, &params, &names)?;
     let spinner = create("spinner", node.spinner())?;
     let spin_task = tokio::spawn(spinner.spin());
-    let ends = Endpoints::create(&mut node, &names, &params)?;
+    let ends = Endpoints::create(&context.domain_participant(), &mut node, &names, &params)?;
     log_start(&params, &names, domain_id, localhost_only, &sim, &ends);
     let (recorder, bag_thread) = match &record {
         None => (None, None),
@@ -251,6 +251,13 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         hardware_id: names.fqn(),
         source: params.model.torque.source,
         last: Arc::clone(&last),
+        refused: Default::default(),
+        participant: context.domain_participant(),
+        out_topics: TOPICS
+            .iter()
+            .filter(|s| s.direction == Direction::Out && s.enabled(&params.node, &params.rig))
+            .map(|s| (s.name, format!("rt{}", s.resolve(&names))))
+            .collect(),
     };
     let pub_task = outputs.run(out_rx);
     let services = control_services(ends.services, &ctl_tx);
@@ -667,20 +674,30 @@ impl Endpoints {
     /// Every topic of the table, resolved and created with its QoS, and
     /// the endpoints on them.
     fn create(
+        participant: &DomainParticipant,
         node: &mut ros2_client::Node,
         names: &Names,
         params: &Params,
     ) -> Result<Self, NodeError> {
         let nc = &params.node;
-        let depth = nc.depth();
         let resolved: HashMap<Topic, String> =
             TOPICS.iter().map(|s| (s.topic, s.resolve(names))).collect();
         let mut topics = HashMap::new();
         for spec in &TOPICS {
             let full = &resolved[&spec.topic];
+            // Made on the participant rather than through the node, for
+            // the QoS ros2-client's profile cannot say (the writers'
+            // acknowledgement window); the DDS name is the one the node
+            // would give the resolved name ("rt" and the full name).
+            name(full)?;
             let t = create(
                 &format!("topic {full}"),
-                node.create_topic(&name(full)?, spec.message_type(), &spec.qos(depth)),
+                participant.create_topic(
+                    format!("rt{full}"),
+                    spec.message_type().dds_msg_type(),
+                    &spec.dds_qos(nc),
+                    TopicKind::NoKey,
+                ),
             )?;
             topics.insert(spec.topic, t);
         }

@@ -5,6 +5,8 @@
 
 use std::sync::{Arc, Mutex};
 
+use ros2_client::dds::rustdds::DomainParticipant;
+
 use super::convert::{
     measured_joint_state, mechanism_state, rig_fault, strain_gauge, StateContext,
 };
@@ -15,7 +17,7 @@ use super::msgs::{
 };
 use super::recorder::{wall_ns, Recorder};
 use super::ticker::{Commands, Diag, Output};
-use super::topics::Topic;
+use super::topics::{Topic, TOPICS};
 use super::visuals::Visuals;
 use crate::foxglove::Feed;
 use crate::model::TorqueSource;
@@ -55,6 +57,60 @@ pub struct Outputs {
     pub source: TorqueSource,
     /// The last diagnostics period, for the status line.
     pub last: Arc<Mutex<Option<Diag>>>,
+    /// Publications the DDS writers refused.
+    pub refused: Refused,
+    /// The participant, to count each output topic's subscribers.
+    pub participant: DomainParticipant,
+    /// The output topics' table names and DDS names.
+    pub out_topics: Vec<(&'static str, String)>,
+}
+
+/// Publications a DDS writer refused, per topic of the table: a reliable
+/// writer whose acknowledgement window (`node.ack_window`) is full, because
+/// a subscriber stopped acknowledging (a crashed peer, until its lease
+/// ends) or fell that far behind. The sample is lost for every reader of
+/// the topic; /diagnostics reports it.
+#[derive(Debug, Default)]
+pub struct Refused {
+    counts: [u64; TOPICS.len()],
+    reported: [u64; TOPICS.len()],
+}
+
+/// What [`Refused::report`] found for a diagnostics period.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RefusedReport {
+    /// Refusals since the node started.
+    pub total: u64,
+    /// The topics with refusals in the period (table names), and how many.
+    pub period: Vec<(&'static str, u64)>,
+    /// Each output topic's discovered subscribers (table names), those of
+    /// crashed peers included until their leases end.
+    pub subscribers: Vec<(&'static str, usize)>,
+}
+
+impl Refused {
+    /// Counts `r` against `topic` if the writer refused the sample.
+    pub fn note<T, E>(&mut self, topic: Topic, r: Result<T, E>) {
+        if r.is_err() {
+            self.counts[topic.index()] += 1;
+        }
+    }
+
+    /// The totals, and the topics refused since the last report.
+    pub fn report(&mut self) -> RefusedReport {
+        let period = TOPICS
+            .iter()
+            .zip(self.counts.iter().zip(&self.reported))
+            .filter(|(_, (c, r))| c > r)
+            .map(|(spec, (c, r))| (spec.name, c - r))
+            .collect();
+        self.reported = self.counts;
+        RefusedReport {
+            total: self.counts.iter().sum(),
+            period,
+            subscribers: Vec::new(),
+        }
+    }
 }
 
 impl Outputs {
@@ -71,7 +127,8 @@ impl Outputs {
                     for e in &snap.faults {
                         let f = rig_fault(e);
                         self.record(Topic::RigFaults, wall_ns(), &f);
-                        let _ = self.rig_faults.publish(f);
+                        self.refused
+                            .note(Topic::RigFaults, self.rig_faults.publish(f));
                     }
                     let ms = mechanism_state(
                         st,
@@ -85,37 +142,40 @@ impl Outputs {
                         // A trip: the last good state again, with the
                         // trip's status and reason, on mechanism_state alone.
                         self.record(Topic::MechanismState, wall_ns(), &ms);
-                        let _ = self.mechanism_state.publish(ms);
+                        self.refused
+                            .note(Topic::MechanismState, self.mechanism_state.publish(ms));
                         continue;
                     }
                     let now = wall_ns();
                     if let Some(p) = &self.clock {
                         let c = Clock { clock: stamp };
                         self.record(Topic::Clock, now, &c);
-                        let _ = p.publish(c);
+                        self.refused.note(Topic::Clock, p.publish(c));
                     }
                     // joint_states is the encoder's (none in a dropout).
                     if let Some(enc) = &snap.measurement.encoder {
                         let js = measured_joint_state(st, enc, stamp);
                         self.record(Topic::JointStates, now, &js);
-                        let _ = self.joint_states.publish(js);
+                        self.refused
+                            .note(Topic::JointStates, self.joint_states.publish(js));
                     }
                     if let (Some(p), Some(g)) = (&self.strain_gauge, &snap.measurement.gauge) {
                         let m = strain_gauge(g, stamp);
                         self.record(Topic::StrainGauge, now, &m);
-                        let _ = p.publish(m);
+                        self.refused.note(Topic::StrainGauge, p.publish(m));
                     }
                     self.record(Topic::MechanismState, now, &ms);
-                    let _ = self.mechanism_state.publish(ms);
+                    self.refused
+                        .note(Topic::MechanismState, self.mechanism_state.publish(ms));
                     if let Some(p) = &self.tf {
                         let tf = self.visuals.tf(st, stamp);
                         self.record(Topic::Tf, now, &tf);
-                        let _ = p.publish(tf);
+                        self.refused.note(Topic::Tf, p.publish(tf));
                     }
                     if self.visuals.due(st) {
                         let m = self.visuals.markers(st, stamp);
                         self.record(Topic::Markers, now, &m);
-                        let _ = self.markers.publish(m);
+                        self.refused.note(Topic::Markers, self.markers.publish(m));
                     }
                     if let Some(f) = &mut self.feed {
                         f.tick(st);
@@ -123,10 +183,23 @@ impl Outputs {
                 }
                 Output::Diag(d) => {
                     let status = self.recorder.as_ref().map(|r| &*r.status);
-                    let msg =
-                        diagnostics(&d, &self.commands, &self.hardware_id, self.source, status);
+                    let mut refused = self.refused.report();
+                    refused.subscribers = self.subscribers();
+                    // The memory a departed reader's unacknowledged samples
+                    // held goes back to the system (glibc keeps freed heap
+                    // otherwise): a few hundred µs a second, off the tick thread.
+                    trim_heap();
+                    let msg = diagnostics(
+                        &d,
+                        &self.commands,
+                        &refused,
+                        &self.hardware_id,
+                        self.source,
+                        status,
+                    );
                     self.record(Topic::Diagnostics, wall_ns(), &msg);
-                    let _ = self.diagnostics.publish(msg);
+                    self.refused
+                        .note(Topic::Diagnostics, self.diagnostics.publish(msg));
                     if let Ok(mut l) = self.last.lock() {
                         *l = Some(*d);
                     }
@@ -135,10 +208,34 @@ impl Outputs {
         }
     }
 
+    /// Each output topic's discovered subscribers.
+    fn subscribers(&self) -> Vec<(&'static str, usize)> {
+        let readers = self.participant.discovered_readers();
+        self.out_topics
+            .iter()
+            .map(|(name, dds)| {
+                let n = readers
+                    .iter()
+                    .filter(|r| &r.subscription_topic_data.topic_name == dds)
+                    .count();
+                (*name, n)
+            })
+            .collect()
+    }
+
     /// Records a message sent on `topic` at `now` (log and publish time).
     fn record<M: serde::Serialize>(&self, topic: Topic, now: u64, msg: &M) {
         if let Some(r) = &self.recorder {
             r.record(topic.index(), now, now, msg);
         }
+    }
+}
+
+/// Returns the heap's free memory at its top and in its arenas to the
+/// system.
+fn trim_heap() {
+    // SAFETY: malloc_trim only walks and releases glibc's own free lists.
+    unsafe {
+        libc::malloc_trim(0);
     }
 }

@@ -74,6 +74,10 @@ pub struct RawNode {
     pub max_speed: f64,
     /// Keep-last depth of the node's endpoints.
     pub qos_depth: i64,
+    /// How long a subscriber of a reliable topic may leave its samples
+    /// unacknowledged before the node's writer of that topic stalls, s of
+    /// the topic's own publications.
+    pub ack_window: f64,
     /// Publish /clock.
     pub publish_clock: bool,
     /// Wake this long before each deadline and spin to it, µs.
@@ -126,6 +130,13 @@ impl Default for RawNode {
             max_speed: 1000.0,
             // ROS 2's default history depth.
             qos_depth: 10,
+            // 60 s: a RustDDS reliable writer holds every sample its
+            // slowest reader has not acknowledged, and a crashed reader
+            // acknowledges nothing until its participant's lease ends:
+            // Cyclone DDS 10 s, Fast DDS (rclpy's default) 20 s, RustDDS
+            // 50 s. A window shorter than the lease stops the topic for
+            // every reader in between (tests/churn.rs).
+            ack_window: 60.0,
             // Simulators publish /clock.
             publish_clock: true,
             // No busy waiting: sleep to each deadline.
@@ -153,6 +164,12 @@ pub const CPU_IDS: i64 = 1024;
 /// The largest CPU latency request the kernel takes, µs (its default,
 /// no constraint).
 pub const CPU_LATENCY_MAX: i64 = 2_000_000_000;
+
+/// The most samples a writer's acknowledgement window holds: 10 minutes
+/// at 1 kHz. A reader that acknowledges nothing makes the node hold
+/// about 2.3 kB per tick over its tick-rate topics (measured,
+/// tests/churn.rs), 1.4 GB for this window.
+pub const ACK_WINDOW_SAMPLES: usize = 600_000;
 
 /// The checked node settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -276,6 +293,12 @@ impl NodeConfig {
                 "must be an integer from 1 to 10000",
             ));
         }
+        check(
+            "node.ack_window",
+            n.ack_window,
+            n.ack_window > 0.0 && n.ack_window * n.publish_rate <= ACK_WINDOW_SAMPLES as f64,
+            &format!("must be positive and hold at most {ACK_WINDOW_SAMPLES} ticks (node.publish_rate × node.ack_window)"),
+        )?;
         Ok(NodeConfig {
             raw,
             steps_per_tick: whole as u64,
@@ -290,6 +313,12 @@ impl NodeConfig {
     /// Keep-last depth of the node's endpoints.
     pub fn depth(&self) -> usize {
         self.raw.qos_depth as usize
+    }
+
+    /// The acknowledgement window of a reliable writer publishing at
+    /// `rate` Hz: `node.ack_window` seconds of its samples, at least one.
+    pub fn ack_window_samples(&self, rate: f64) -> usize {
+        ((self.raw.ack_window * rate).ceil() as usize).clamp(1, ACK_WINDOW_SAMPLES)
     }
 }
 
@@ -607,6 +636,8 @@ mod tests {
             ("{publish_rate: 3000.0}", "node.publish_rate"),
             ("{real_time_factor: -1.0}", "node.real_time_factor"),
             ("{qos_depth: 0}", "node.qos_depth"),
+            ("{ack_window: 0}", "node.ack_window"),
+            ("{ack_window: 1e9}", "node.ack_window"),
             ("{busy_wait_us: 2000.0}", "node.busy_wait_us"),
             ("{visual_rate: 0.0}", "node.visual_rate"),
             ("{visual_rate: 2000.0}", "node.visual_rate"),
@@ -773,6 +804,7 @@ mod tests {
             get("rig.strain_gauge.enabled"),
             Some(ParameterValue::Boolean(false))
         );
-        assert_eq!(p.len(), 63);
+        assert_eq!(get("node.ack_window"), Some(ParameterValue::Double(60.0)));
+        assert_eq!(p.len(), 64);
     }
 }

@@ -7,6 +7,7 @@
 use std::time::Duration;
 
 use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::ros2::{policy, QosPolicies, QosPolicyBuilder};
 use ros2_client::{MessageTypeName, QosProfile};
 
 use super::args::Names;
@@ -302,6 +303,42 @@ impl TopicSpec {
         } else {
             q
         }
+    }
+
+    /// The rate at which the node publishes this topic, Hz, where it has
+    /// one (the tick rate, or `node.visual_rate`).
+    pub fn rate(&self, node: &NodeConfig) -> Option<f64> {
+        match self.cadence {
+            Cadence::Tick => Some(node.publish_rate),
+            Cadence::Visual => Some(node.visual_rate),
+            Cadence::Once | Cadence::Events => None,
+        }
+    }
+
+    /// The DDS QoS of the node's endpoint: [`Self::qos`], and for a
+    /// reliable writer with a rate, an acknowledgement window of
+    /// `node.ack_window` seconds of its samples (RustDDS's reliable
+    /// writer stalls once its slowest reader leaves that many
+    /// unacknowledged; without a limit it takes 8192).
+    ///
+    /// For a topic the node reads, the limit is its history depth: the
+    /// participant's cache of the topic keeps that many samples after the
+    /// node has taken them (without a limit it keeps 64, and 64 samples of
+    /// 10 MB from a hostile peer would stay in memory).
+    pub fn dds_qos(&self, node: &NodeConfig) -> QosPolicies {
+        let q = QosPolicies::from(&self.qos(node.depth()));
+        let samples = match (self.direction, self.rate(node)) {
+            (Direction::Out, Some(rate)) if self.reliable => node.ack_window_samples(rate),
+            (Direction::In, _) => self.depth(node.depth()),
+            _ => return q,
+        };
+        let samples = i32::try_from(samples).unwrap_or(i32::MAX);
+        let limits = policy::ResourceLimits {
+            max_samples: samples,
+            max_instances: 1,
+            max_samples_per_instance: samples,
+        };
+        q.modify_by(&QosPolicyBuilder::new().resource_limits(limits).build())
     }
 
     /// The resolved name for a node's names and remappings.

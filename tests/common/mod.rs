@@ -373,6 +373,24 @@ pub async fn next_where<M: 'static + serde::de::DeserializeOwned>(
     tokio::time::timeout(limit, fut).await.ok().flatten()
 }
 
+/// The node's RSS floor, kB: the least over seven /diagnostics reports
+/// after those already received. RSS saws by ~6 MB at 1 kHz: RustDDS
+/// evicts the samples every reader has acknowledged every 6 s, and the
+/// node returns freed heap to the system at each report (one a second);
+/// seven reports hold one eviction at least, and a reader's or a sample's
+/// memory still held shows in the floor.
+pub async fn rss_floor(node: &NodeProc, diag: &ros2_client::Subscription<DiagnosticArray>) -> u64 {
+    while let Ok(Some(_)) = diag.take() {}
+    let mut floor = u64::MAX;
+    for _ in 0..7 {
+        next_where(diag, Duration::from_secs(10), |_| true)
+            .await
+            .expect("a diagnostics report");
+        floor = floor.min(node.rss_kb());
+    }
+    floor
+}
+
 /// The value of `key` in the first status of a diagnostics message.
 pub fn diag_value(d: &flexcrank::ros::msgs::DiagnosticArray, key: &str) -> String {
     d.status[0]

@@ -5,13 +5,15 @@ the node's command topics, in layouts that differ:
 - torque_command: a string where the f64 is ("hello world", whose bytes
   would read as a huge finite number), and a single byte;
 - joint_commands: a header, then a name sequence claiming 2^31 - 1
-  entries, then a few bytes.
+  entries, then a few bytes; and a JointState of the right layout but
+  10 MB, 1.3 million positions (BIG times: the node must refuse it without
+  decoding it all, and give the memory back).
 
 Each kind goes out COUNT times, 10 ms apart, once its writer has matched
 the node's reader (samples before discovery are lost). Prints the counts
 sent as JSON.
 
-usage: hostile.py COUNT
+usage: hostile.py COUNT BIG
 """
 import json
 import os
@@ -21,11 +23,12 @@ from dataclasses import dataclass
 
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import int32, uint8, uint32
+from cyclonedds.idl.types import float64, int32, sequence, uint8, uint32
 from cyclonedds.pub import DataWriter
 from cyclonedds.topic import Topic
 
 COUNT = int(sys.argv[1])
+BIG = int(sys.argv[2])
 DOMAIN = int(os.environ.get("ROS_DOMAIN_ID", "0"))
 
 
@@ -48,7 +51,18 @@ class HugeJointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
     tail: str
 
 
-def send(topic, sample):
+@dataclass
+class BigJointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+    sec: int32
+    nanosec: uint32
+    frame_id: str
+    name: sequence[str]
+    position: sequence[float64]
+    velocity: sequence[float64]
+    effort: sequence[float64]
+
+
+def send(topic, sample, count=COUNT):
     # A participant per layout: one participant cannot hold two types of
     # one name.
     dp = DomainParticipant(DOMAIN)
@@ -60,11 +74,11 @@ def send(topic, sample):
         return 0
     # Give the reader's side of the match a moment to complete too.
     time.sleep(0.2)
-    for _ in range(COUNT):
+    for _ in range(count):
         w.write(sample)
         time.sleep(0.01)
     time.sleep(0.2)
-    return COUNT
+    return count
 
 
 sent = {
@@ -74,4 +88,8 @@ sent = {
                  HugeJointState(sec=1, nanosec=2, frame_id="", claimed_names=0x7FFFFFFF,
                                 tail="abcdefgh")),
 }
+big = BigJointState(sec=1, nanosec=2, frame_id="",
+                    name=["crank_joint", "rod_joint", "slider_joint"],
+                    position=[0.5] * (10 * 1024 * 1024 // 8), velocity=[], effort=[0.1])
+sent["big"] = send("rt/joint_commands", big, BIG)
 print(json.dumps(sent), flush=True)

@@ -107,12 +107,16 @@ pub struct JointState {
     /// Stamp and frame.
     pub header: Header,
     /// Joint names.
+    #[serde(deserialize_with = "super::strict::joint_names")]
     pub name: Vec<String>,
     /// Positions (rad or m).
+    #[serde(deserialize_with = "super::strict::joint_positions")]
     pub position: Vec<f64>,
     /// Velocities (rad/s or m/s).
+    #[serde(deserialize_with = "super::strict::joint_velocities")]
     pub velocity: Vec<f64>,
     /// Efforts (N·m or N).
+    #[serde(deserialize_with = "super::strict::joint_efforts")]
     pub effort: Vec<f64>,
 }
 impl Message for JointState {}

@@ -102,6 +102,112 @@ impl<'de, M: DeserializeOwned> Visitor<'de> for StrictVisitor<M> {
     }
 }
 
+/// The most entries a JointState's arrays may hold when decoded: a
+/// robot of 1024 joints, 45 kB of message. A sample that claims more (a
+/// 10-MB JointState, or a length of 2³¹) is refused at the first entry
+/// past it, with no more decoded than that.
+pub const MAX_JOINTS: usize = 1024;
+
+/// The longest joint name decoded, bytes (URDF names are identifiers).
+pub const MAX_NAME: usize = 256;
+
+/// A sequence of at most `max` entries of `T`, decoded one by one.
+struct Bounded<T> {
+    field: &'static str,
+    max: usize,
+    item: PhantomData<fn() -> T>,
+}
+
+impl<'de, T: serde::Deserialize<'de>> Visitor<'de> for Bounded<T> {
+    type Value = Vec<T>;
+
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "a sequence of at most {} entries", self.max)
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<T>, A::Error> {
+        // The claimed length is a hint only: never more than the bound.
+        let mut out = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(self.max).min(16));
+        while let Some(v) = seq.next_element()? {
+            if out.len() == self.max {
+                return Err(serde::de::Error::custom(format!(
+                    "JointState.{}: more than {} entries",
+                    self.field, self.max
+                )));
+            }
+            out.push(v);
+        }
+        Ok(out)
+    }
+}
+
+/// A joint name of at most [`MAX_NAME`] bytes.
+struct Name(String);
+
+impl<'de> serde::Deserialize<'de> for Name {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Name;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                write!(f, "a joint name of at most {MAX_NAME} bytes")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Name, E> {
+                if v.len() > MAX_NAME {
+                    Err(E::custom(format!(
+                        "JointState.name: a name of {} bytes, more than {MAX_NAME}",
+                        v.len()
+                    )))
+                } else {
+                    Ok(Name(v.to_owned()))
+                }
+            }
+        }
+        d.deserialize_str(V)
+    }
+}
+
+/// `JointState.name`, bounded ([`MAX_JOINTS`] names of [`MAX_NAME`] bytes).
+pub(super) fn joint_names<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<String>, D::Error> {
+    let names: Vec<Name> = d.deserialize_seq(Bounded {
+        field: "name",
+        max: MAX_JOINTS,
+        item: PhantomData,
+    })?;
+    Ok(names.into_iter().map(|n| n.0).collect())
+}
+
+/// A JointState's `field` of numbers, bounded ([`MAX_JOINTS`]).
+fn joint_values<'de, D: serde::Deserializer<'de>>(
+    d: D,
+    field: &'static str,
+) -> Result<Vec<f64>, D::Error> {
+    d.deserialize_seq(Bounded {
+        field,
+        max: MAX_JOINTS,
+        item: PhantomData,
+    })
+}
+
+/// `JointState.position`, bounded ([`MAX_JOINTS`]).
+pub(super) fn joint_positions<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Vec<f64>, D::Error> {
+    joint_values(d, "position")
+}
+
+/// `JointState.velocity`, bounded ([`MAX_JOINTS`]).
+pub(super) fn joint_velocities<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Vec<f64>, D::Error> {
+    joint_values(d, "velocity")
+}
+
+/// `JointState.effort`, bounded ([`MAX_JOINTS`]).
+pub(super) fn joint_efforts<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    joint_values(d, "effort")
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::{encode, Float64, Header, JointState, Time};
@@ -186,6 +292,43 @@ mod tests {
         huge.extend(0x7fff_ffffu32.to_le_bytes());
         huge.extend([b'a'; 16]);
         assert!(strict::<JointState>(&huge).is_err());
+    }
+
+    #[test]
+    fn joint_states_beyond_the_bounds_are_refused_at_the_first_entry_past_them() {
+        // 1024 joints decode; 1025 do not, nor a 10-MB JointState (the
+        // refusal names the field), nor a name one byte over.
+        let mut j = joint();
+        j.position = vec![0.5; MAX_JOINTS];
+        assert_eq!(
+            strict::<JointState>(&body(&j)),
+            Ok(Checked::Valid(j.clone()))
+        );
+        j.position.push(0.5);
+        let err = strict::<JointState>(&body(&j)).unwrap_err();
+        assert!(
+            err.contains("JointState.position: more than 1024 entries"),
+            "{err}"
+        );
+        let mut e = joint();
+        e.effort = vec![0.0; MAX_JOINTS + 1];
+        let err = strict::<JointState>(&body(&e)).unwrap_err();
+        assert!(
+            err.contains("JointState.effort: more than 1024 entries"),
+            "{err}"
+        );
+        j.position = vec![0.25; 10 * 1024 * 1024 / 8];
+        let err = strict::<JointState>(&body(&j)).unwrap_err();
+        assert!(err.contains("JointState.position"), "{err}");
+        let mut j = joint();
+        j.name[0] = "n".repeat(MAX_NAME);
+        assert!(matches!(
+            strict::<JointState>(&body(&j)),
+            Ok(Checked::Valid(_))
+        ));
+        j.name[0].push('n');
+        let err = strict::<JointState>(&body(&j)).unwrap_err();
+        assert!(err.contains("a name of 257 bytes"), "{err}");
     }
 }
 
