@@ -67,16 +67,13 @@ async fn foreign_layouts_under_our_type_names_are_refused() {
         (total + 1..=total + big).contains(&malformed),
         "{malformed} malformed of {total} + {big}"
     );
-    // What the 10-MB samples cost. The node's decoder stops at the 1025th
-    // entry, but RustDDS 0.15.1 reassembles each sample in full first
-    // and then holds most of them for good: measured 3–4 of 5 (30–40 MB) and
-    // 8 of 10, still held 25 s after the peer had left and a good
-    // command had replaced them in the topic's keep-last-1 cache, also
-    // with glibc's mmap threshold fixed (not the allocator's keeping);
-    // docs/ros.md, "Known limits". What holds here: no more than the
-    // reassembled samples themselves, 10.5 MB each (payload and
-    // fragment headers), and 2 MiB of slack; a decode of the claimed
-    // length would add 10 MB more per sample.
+    // The memory the 10-MB samples took is given back: the node's decoder
+    // stops at the 1025th entry, and the DDS reader's reassembly is freed
+    // once the sample is taken and a newer one replaces it in
+    // joint_commands' keep-last-1 cache (a good command does). 2 MiB of
+    // slack for the allocator, against 10 MB a sample kept. (Sent 10 ms
+    // apart instead, fragments overflow the socket and RustDDS keeps the
+    // reassemblies that never complete: docs/ros.md, "Known limits".)
     let good = peer.publisher::<flexcrank::ros::msgs::JointState>(
         "/joint_commands",
         "sensor_msgs",
@@ -106,7 +103,7 @@ async fn foreign_layouts_under_our_type_names_are_refused() {
     let rss_after = rss_floor(&node, &diag).await;
     eprintln!("RSS before the hostile peer {rss_before} kB, after {rss_after} kB");
     assert!(
-        rss_after <= rss_before + 2048 + 10_752 * big,
+        rss_after <= rss_before + 2048,
         "RSS {rss_before} kB → {rss_after} kB"
     );
     assert_eq!(diag_value(&counted, "commands_saturated"), "0");

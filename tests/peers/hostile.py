@@ -6,8 +6,8 @@ the node's command topics, in layouts that differ:
   would read as a huge finite number), and a single byte;
 - joint_commands: a header, then a name sequence claiming 2^31 - 1
   entries, then a few bytes; and a JointState of the right layout but
-  10 MB, 1.3 million positions (BIG times: the node must refuse it without
-  decoding it all, and give the memory back).
+  10 MB, 1.3 million positions (BIG times, a second apart: the node must
+  refuse it without decoding it all, and give the memory back).
 
 Each kind goes out COUNT times, 10 ms apart, once its writer has matched
 the node's reader (samples before discovery are lost). Prints the counts
@@ -62,7 +62,7 @@ class BigJointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
     effort: sequence[float64]
 
 
-def send(topic, sample, count=COUNT):
+def send(topic, sample, count=COUNT, gap=0.01):
     # A participant per layout: one participant cannot hold two types of
     # one name.
     dp = DomainParticipant(DOMAIN)
@@ -76,7 +76,7 @@ def send(topic, sample, count=COUNT):
     time.sleep(0.2)
     for _ in range(count):
         w.write(sample)
-        time.sleep(0.01)
+        time.sleep(gap)
     time.sleep(0.2)
     return count
 
@@ -91,5 +91,8 @@ sent = {
 big = BigJointState(sec=1, nanosec=2, frame_id="",
                     name=["crank_joint", "rod_joint", "slider_joint"],
                     position=[0.5] * (10 * 1024 * 1024 // 8), velocity=[], effort=[0.1])
-sent["big"] = send("rt/joint_commands", big, BIG)
+# A second apart, so that each arrives whole: 10 MB every 10 ms overflows
+# the node's socket, and RustDDS keeps the reassemblies that then never
+# complete (docs/ros.md, "Known limits").
+sent["big"] = send("rt/joint_commands", big, BIG, gap=1.0)
 print(json.dumps(sent), flush=True)
