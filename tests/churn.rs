@@ -73,6 +73,13 @@ async fn a_killed_controller_is_timed_out_and_churn_leaves_no_trace() {
     let mut watch = RustPeer::new(73, "churn_watch");
     let ms = watch.states("/mechanism_state");
     let diag = watch.diagnostics();
+    // Every report of the run, kept (the one above is drained as it goes).
+    let reports = watch.subscription::<flexcrank::ros::msgs::DiagnosticArray>(
+        "/diagnostics",
+        "diagnostic_msgs",
+        "DiagnosticArray",
+        reliable(1000),
+    );
     watch.wait_matched(None, Some(&ms)).await;
 
     // 1. An rclpy controller drives, and is killed. The newest state
@@ -227,6 +234,28 @@ async fn a_killed_controller_is_timed_out_and_churn_leaves_no_trace() {
         rss1 <= rss0 + allowed,
         "RSS {rss0} kB → {rss1} kB, more than {allowed} kB for {} departed peers",
         churn() - 4
+    );
+    // The tick rate through it all: the pacer keeps absolute deadlines, so
+    // a second's ticks fall short only by a stall; 5 % is a 50-ms one, far
+    // beyond this host's worst wake-up (docs/realtime.md). The first
+    // report's second holds the start.
+    let mut rates = Vec::new();
+    while let Ok(Some((d, _))) = reports.take() {
+        rates.push(
+            diag_value(&d, "real_time_factor")
+                .parse::<f64>()
+                .unwrap_or(0.0),
+        );
+    }
+    let least = rates.iter().skip(1).copied().fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "{} reports, the least real-time factor {least}",
+        rates.len()
+    );
+    assert!(rates.len() > 10, "{} reports", rates.len());
+    assert!(
+        least >= 0.95,
+        "the tick rate dropped: real-time factor {least}"
     );
     let (code, _) = stop_in_async(&mut node, libc::SIGINT);
     assert_eq!(code, Some(0), "{}", node.stderr());
