@@ -102,6 +102,16 @@ fn create<T, E: std::error::Error + Send + Sync + 'static>(
     })
 }
 
+/// The DDS topic name of the resolved ROS name `full` ("rt/…"), as
+/// ros2-client's node makes it.
+fn dds_name(full: &str, names: &Names) -> Result<String, NodeError> {
+    let node = NodeName::new(&names.namespace, &names.node).map_err(|source| NodeError::Name {
+        name: names.fqn(),
+        source,
+    })?;
+    Ok(name(full)?.to_dds_name("rt", &node, ""))
+}
+
 fn name(full: &str) -> Result<Name, NodeError> {
     Name::parse(full).map_err(|source| NodeError::Name {
         name: full.to_string(),
@@ -256,8 +266,8 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         out_topics: TOPICS
             .iter()
             .filter(|s| s.direction == Direction::Out && s.enabled(&params.node, &params.rig))
-            .map(|s| (s.name, format!("rt{}", s.resolve(&names))))
-            .collect(),
+            .map(|s| Ok((s.name, dds_name(&s.resolve(&names), &names)?)))
+            .collect::<Result<_, NodeError>>()?,
     };
     let pub_task = outputs.run(out_rx);
     let services = control_services(ends.services, &ctl_tx);
@@ -687,13 +697,12 @@ impl Endpoints {
             let full = &resolved[&spec.topic];
             // Made on the participant rather than through the node, for
             // the QoS ros2-client's profile cannot say (the writers'
-            // acknowledgement window); the DDS name is the one the node
-            // would give the resolved name ("rt" and the full name).
-            name(full)?;
+            // acknowledgement window), under the DDS name the node would
+            // give it.
             let t = create(
                 &format!("topic {full}"),
                 participant.create_topic(
-                    format!("rt{full}"),
+                    dds_name(full, names)?,
                     spec.message_type().dds_msg_type(),
                     &spec.dds_qos(nc),
                     TopicKind::NoKey,
