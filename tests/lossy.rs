@@ -4,7 +4,7 @@
 //! as they arrive and tc's token bucket shapes the loopback to 50 Mbit/s
 //! (about 6 times what the node and the controller send on average) with
 //! 20 ms of queue (this kernel has no netem). At 12 Mbit/s (1.6 times)
-//! one run in four collapsed (README, Reliability), so that rate is not
+//! one run in three collapsed (README, Reliability), so that rate is not
 //! in the suite. The same loop runs
 //! once on a clean loopback, as the reference.
 //!
