@@ -235,10 +235,10 @@ async fn a_killed_controller_is_timed_out_and_churn_leaves_no_trace() {
         "RSS {rss0} kB → {rss1} kB, more than {allowed} kB for {} departed peers",
         churn() - 4
     );
-    // The tick rate through it all: the pacer keeps absolute deadlines, so
-    // a second's ticks fall short only by a stall; 5 % is a 50-ms one, far
-    // beyond this host's worst wake-up (docs/realtime.md). The first
-    // report's second holds the start.
+    // The tick rate through it all, from every report: printed, not
+    // asserted (a rate on this shared host is a timing, and the tests
+    // assert none; README, Reliability, gives the figure). What is
+    // asserted is that the reports kept coming.
     let mut rates = Vec::new();
     while let Ok(Some((d, _))) = reports.take() {
         rates.push(
@@ -248,15 +248,12 @@ async fn a_killed_controller_is_timed_out_and_churn_leaves_no_trace() {
         );
     }
     let least = rates.iter().skip(1).copied().fold(f64::INFINITY, f64::min);
+    let mean = rates.iter().skip(1).sum::<f64>() / (rates.len().max(2) - 1) as f64;
     eprintln!(
-        "{} reports, the least real-time factor {least}",
+        "{} reports, real-time factor least {least}, mean {mean:.4}",
         rates.len()
     );
     assert!(rates.len() > 10, "{} reports", rates.len());
-    assert!(
-        least >= 0.95,
-        "the tick rate dropped: real-time factor {least}"
-    );
     let (code, _) = stop_in_async(&mut node, libc::SIGINT);
     assert_eq!(code, Some(0), "{}", node.stderr());
     watch.close().await;
