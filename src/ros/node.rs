@@ -12,7 +12,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use ros2_client::dds::rustdds::{DomainParticipant, DomainParticipantBuilder, TopicKind};
+use ros2_client::dds::rustdds::{
+    DomainParticipant, DomainParticipantBuilder, TopicDescription, TopicKind,
+};
 use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceTypeName};
 
 use super::args::Names;
@@ -100,16 +102,6 @@ fn create<T, E: std::error::Error + Send + Sync + 'static>(
         what: what.to_string(),
         source: Box::new(e),
     })
-}
-
-/// The DDS topic name of the resolved ROS name `full` ("rt/…"), as
-/// ros2-client's node makes it.
-fn dds_name(full: &str, names: &Names) -> Result<String, NodeError> {
-    let node = NodeName::new(&names.namespace, &names.node).map_err(|source| NodeError::Name {
-        name: names.fqn(),
-        source,
-    })?;
-    Ok(name(full)?.to_dds_name("rt", &node, ""))
 }
 
 fn name(full: &str) -> Result<Name, NodeError> {
@@ -266,8 +258,8 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         out_topics: TOPICS
             .iter()
             .filter(|s| s.direction == Direction::Out && s.enabled(&params.node, &params.rig))
-            .map(|s| Ok((s.name, dds_name(&s.resolve(&names), &names)?)))
-            .collect::<Result<_, NodeError>>()?,
+            .map(|s| (s.name, ends.dds_names[&s.topic].clone()))
+            .collect(),
     };
     let pub_task = outputs.run(out_rx);
     let services = control_services(ends.services, &ctl_tx);
@@ -662,6 +654,8 @@ where
 /// Every DDS endpoint of the node, created from the topic table.
 struct Endpoints {
     resolved: HashMap<Topic, String>,
+    /// The topics' DDS names ("rt/…").
+    dds_names: HashMap<Topic, String>,
     torque_command: TorqueSub,
     joint_commands: JointSub,
     joint_states: ros2_client::Publisher<JointState>,
@@ -692,6 +686,11 @@ impl Endpoints {
         let nc = &params.node;
         let resolved: HashMap<Topic, String> =
             TOPICS.iter().map(|s| (s.topic, s.resolve(names))).collect();
+        let node_name =
+            NodeName::new(&names.namespace, &names.node).map_err(|source| NodeError::Name {
+                name: names.fqn(),
+                source,
+            })?;
         let mut topics = HashMap::new();
         for spec in &TOPICS {
             let full = &resolved[&spec.topic];
@@ -702,7 +701,7 @@ impl Endpoints {
             let t = create(
                 &format!("topic {full}"),
                 participant.create_topic(
-                    dds_name(full, names)?,
+                    name(full)?.to_dds_name("rt", &node_name, ""),
                     spec.message_type().dds_msg_type(),
                     &spec.dds_qos(nc),
                     TopicKind::NoKey,
@@ -749,6 +748,7 @@ impl Endpoints {
             clear: server(node, &clear_name, "flexcrank_msgs", "ClearFaults")?,
         };
         Ok(Endpoints {
+            dds_names: topics.iter().map(|(k, t)| (*k, t.name())).collect(),
             resolved,
             torque_command,
             joint_commands,

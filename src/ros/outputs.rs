@@ -96,8 +96,9 @@ impl Refused {
         }
     }
 
-    /// The totals, and the topics refused since the last report.
-    pub fn report(&mut self) -> RefusedReport {
+    /// The totals and the topics refused since the last report, with
+    /// each output topic's `subscribers`.
+    pub fn report(&mut self, subscribers: Vec<(&'static str, usize)>) -> RefusedReport {
         let period = TOPICS
             .iter()
             .zip(self.counts.iter().zip(&self.reported))
@@ -108,7 +109,7 @@ impl Refused {
         RefusedReport {
             total: self.counts.iter().sum(),
             period,
-            subscribers: Vec::new(),
+            subscribers,
         }
     }
 }
@@ -183,8 +184,8 @@ impl Outputs {
                 }
                 Output::Diag(d) => {
                     let status = self.recorder.as_ref().map(|r| &*r.status);
-                    let mut refused = self.refused.report();
-                    refused.subscribers = self.subscribers();
+                    let subscribers = self.subscribers();
+                    let refused = self.refused.report(subscribers);
                     // The memory a departed reader's unacknowledged samples
                     // held goes back to the system (glibc keeps freed heap
                     // otherwise): a few hundred µs a second, off the tick thread.
