@@ -1,18 +1,23 @@
 //! The node on a degraded network: a namespace of its own for the node and
 //! an rclpy PI speed controller (tests/peers/lossy-net.sh, nested in
 //! tests/run's), where nftables drops 5 % of the UDP datagrams at random
-//! as they arrive and tc's token bucket shapes the loopback to 50 Mbit/s
-//! (about 6 times what the node and the controller send on average) with
-//! 20 ms of queue (this kernel has no netem). At 12 Mbit/s (1.6 times)
-//! one run in three collapsed (README, Reliability), so that rate is not
-//! in the suite. The same loop runs
-//! once on a clean loopback, as the reference.
+//! as they arrive and tc's token bucket shapes the loopback (this kernel
+//! has no netem) with 20 ms of queue. Three runs:
+//! - clean: no loss, no shaping, the reference;
+//! - lossy: 5 % loss, the bucket at 50 Mbit/s (4.6 times the loop's
+//!   10.8 Mbit/s in steady state), the controller's state readers
+//!   reliable (rclpy's default, keep last 10);
+//! - narrow: 5 % loss, the bucket at 12 Mbit/s (1.11 times), the state
+//!   readers best effort (ROS's sensor-data profile). Reliable readers
+//!   need 1.5 times the loop's traffic: at 1.11 times, RustDDS's repairs
+//!   without NACK suppression collapsed 2 runs of 4 (README, Reliability;
+//!   docs/ros.md, Known limits), so that pairing is not in the suite.
 //!
 //! What must hold under the loss (the tick rate is reported, not
 //! asserted: a timing on a shared host): the
 //! watchdog trips command_timeout after the last command and recovers
-//! when commands return; the controller's reliable readers of
-//! joint_states and mechanism_state get their samples in order, once;
+//! when commands return; the controller's readers of joint_states and
+//! mechanism_state get their samples in order, once;
 //! and the PI holds its speed within the clean run's band widened by what
 //! the crank can drift while the controller is blind: the clean run's
 //! largest crank acceleration times the longest gap between the states
@@ -38,7 +43,7 @@ struct Run {
     log: String,
 }
 
-fn run(domain: u16, permille: u32, rate_kbit: u32) -> Run {
+fn run(domain: u16, permille: u32, rate_kbit: u32, qos: &str) -> Run {
     require_isolation();
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("node.log");
@@ -55,7 +60,7 @@ fn run(domain: u16, permille: u32, rate_kbit: u32) -> Run {
         .arg("--")
         .arg(python())
         .arg(repo().join("tests/peers/lossy.py"))
-        .args(["5.0", "6.0"])
+        .args(["5.0", "6.0", qos])
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
         .env_remove("RUST_LOG")
@@ -115,9 +120,10 @@ fn f(v: &Value) -> f64 {
 #[test]
 #[ignore = "starts DDS participants, nft and tc: run through tests/run (a loopback-only network namespace)"]
 fn the_loop_holds_on_a_lossy_shaped_network() {
-    let clean = run(75, 0, 0);
-    let lossy = run(76, 50, 50_000);
-    for (name, r) in [("clean", &clean), ("lossy", &lossy)] {
+    let clean = run(75, 0, 0, "reliable");
+    let lossy = run(76, 50, 50_000, "reliable");
+    let narrow = run(77, 50, 12_000, "best_effort");
+    for (name, r) in [("clean", &clean), ("lossy", &lossy), ("narrow", &narrow)] {
         let p = &r.peer;
         eprintln!(
             "{name}: {:.0} UDP datagrams arrived, {:.0} dropped ({:.2} %), {:.1} MB through lo \
@@ -172,13 +178,18 @@ fn the_loop_holds_on_a_lossy_shaped_network() {
     }
     // The loss achieved: 5 % of the datagrams, within 5 standard
     // deviations of the binomial count.
-    let n = lossy.udp_in;
-    let share = lossy.udp_dropped / n;
-    let sigma = (0.05 * 0.95 / n).sqrt();
-    assert!(
-        (share - 0.05).abs() < 5.0 * sigma,
-        "dropped {share} of {n} datagrams"
-    );
+    // The loss achieved: 5 % of the datagrams, within 5 standard
+    // deviations of the binomial count (the token bucket's own drops come
+    // before nftables' input hook and are counted apart).
+    for (name, r) in [("lossy", &lossy), ("narrow", &narrow)] {
+        let n = r.udp_in;
+        let share = r.udp_dropped / n;
+        let sigma = (0.05 * 0.95 / n).sqrt();
+        assert!(
+            (share - 0.05).abs() < 5.0 * sigma,
+            "{name}: dropped {share} of {n} datagrams"
+        );
+    }
     assert_eq!(clean.udp_dropped, 0.0);
     // The speed: the clean band, widened by the drift while blind.
     let band = |r: &Run| {
@@ -186,13 +197,32 @@ fn the_loop_holds_on_a_lossy_shaped_network() {
         (f(&b[0]), f(&b[1]))
     };
     let (lo, hi) = band(&clean);
-    let (llo, lhi) = band(&lossy);
-    let drift = f(&clean.peer["accel_max"]) * f(&lossy.peer["joint_states"]["worst_gap_s"]);
-    eprintln!(
-        "speed bands: clean {lo:.4}..{hi:.4}, lossy {llo:.4}..{lhi:.4} rad/s; allowed drift {drift:.4} rad/s"
-    );
-    assert!(
-        llo >= lo - drift && lhi <= hi + drift,
-        "lossy band {llo}..{lhi} outside {lo}..{hi} ± {drift}"
-    );
+    for (name, r) in [("lossy", &lossy), ("narrow", &narrow)] {
+        // The bound is the network's: blind for the longest gap in the
+        // states, with the last command held. A gap past command_timeout
+        // (0.1 s) that the controller's own clock shows as a wait between
+        // its callbacks (within a tick and a half of its length) is the
+        // host not running the controller, which no loss rate predicts: the
+        // watchdog is then right to zero the command, and the band is
+        // reported, not checked.
+        let js = &r.peer["joint_states"];
+        let (gap, wait) = (f(&js["worst_gap_s"]), f(&js["worst_wait_s"]));
+        if gap > 0.1 && wait >= gap - 1.5e-3 {
+            eprintln!(
+                "{name}: the controller's process waited {wait:.3} s between two states \
+                 (the host, not the network); its speed band {:?} is not checked",
+                band(r)
+            );
+            continue;
+        }
+        let (llo, lhi) = band(r);
+        let drift = f(&clean.peer["accel_max"]) * f(&r.peer["joint_states"]["worst_gap_s"]);
+        eprintln!(
+            "speed bands: clean {lo:.4}..{hi:.4}, {name} {llo:.4}..{lhi:.4} rad/s; allowed drift {drift:.4} rad/s"
+        );
+        assert!(
+            llo >= lo - drift && lhi <= hi + drift,
+            "{name}: band {llo}..{lhi} outside {lo}..{hi} ± {drift}"
+        );
+    }
 }

@@ -47,6 +47,14 @@ table inet lossy {
 }
 NFT
 
+# LOSSY_CAPTURE=FILE: a packet capture of the namespace's loopback, for
+# reading a run that went wrong (tshark's dumpcap; not used by the suite).
+if [[ -n ${LOSSY_CAPTURE:-} ]]; then
+  dumpcap -q -i lo -w "$LOSSY_CAPTURE" 2>/dev/null &
+  cap_pid=$!
+  while [[ ! -s $LOSSY_CAPTURE ]]; do sleep 0.05; done
+fi
+
 "${node[@]}" 2>"$node_log" &
 node_pid=$!
 status=0
@@ -55,6 +63,7 @@ status=0
 kill -TERM "$node_pid"
 code=0
 wait "$node_pid" || code=$?
+if [[ -n ${cap_pid:-} ]]; then kill -TERM "$cap_pid"; wait "$cap_pid" || true; fi
 echo "NFT $(nft -j list counters table inet lossy)"
 echo "TC $(tc -s -j qdisc show dev lo)"
 echo "NODE_EXIT $code"

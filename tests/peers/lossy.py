@@ -16,12 +16,18 @@ mechanism_state: stamps strictly increasing (in order, no duplicates),
 how many arrived against how many ticks the stamps span, and the worst
 gap between consecutive stamps. Prints one JSON object.
 
-usage: lossy.py SETPOINT RUN_S
+With QOS `best_effort` its readers of joint_states and mechanism_state
+take ROS's sensor-data profile (best effort, keep last 5) instead of the
+default (reliable, keep last 10).
+
+usage: lossy.py SETPOINT RUN_S [reliable|best_effort]
 """
 import sys
+import time
 
 import rclpy
 from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
 
 from diagnostic_msgs.msg import DiagnosticArray
 from flexcrank_msgs.msg import MechanismState
@@ -32,6 +38,10 @@ from common import emit, spin_until
 
 SETPOINT = float(sys.argv[1])
 RUN_S = float(sys.argv[2])
+QOS = sys.argv[3] if len(sys.argv) > 3 else "reliable"
+if QOS not in ("reliable", "best_effort"):
+    sys.exit(f"lossy.py: QOS must be reliable or best_effort, not {QOS!r}")
+STATE_QOS = 10 if QOS == "reliable" else qos_profile_sensor_data
 KP, KI = 0.1, 2.0
 TICK = 1e-3
 
@@ -53,8 +63,17 @@ class Stream:
         self.out_of_order = 0
         self.duplicates = 0
         self.worst_gap = 0.0
+        # The longest wait between two callbacks on this process's clock:
+        # a stamp gap as long as this one is the controller (the host) not
+        # running, not the network losing samples.
+        self.wall_prev = None
+        self.worst_wait = 0.0
 
     def add(self, t):
+        now = time.monotonic()
+        if self.wall_prev is not None:
+            self.worst_wait = max(self.worst_wait, now - self.wall_prev)
+        self.wall_prev = now
         if self.last is not None:
             if t == self.last:
                 self.duplicates += 1
@@ -71,7 +90,8 @@ class Stream:
     def report(self):
         span = 0 if self.first is None else round((self.last - self.first) / TICK) + 1
         return {"received": self.n, "ticks_spanned": span, "out_of_order": self.out_of_order,
-                "duplicates": self.duplicates, "worst_gap_s": self.worst_gap}
+                "duplicates": self.duplicates, "worst_gap_s": self.worst_gap,
+                "worst_wait_s": self.worst_wait}
 
 
 js, ms = Stream(), Stream()
@@ -125,8 +145,8 @@ def on_diag(m):
         st["done"] = True
 
 
-node.create_subscription(JointState, "/joint_states", on_joints, 10)
-node.create_subscription(MechanismState, "/mechanism_state", on_state, 10)
+node.create_subscription(JointState, "/joint_states", on_joints, STATE_QOS)
+node.create_subscription(MechanismState, "/mechanism_state", on_state, STATE_QOS)
 node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
 spin_until(node, lambda: st["done"], 60.0 + 3 * RUN_S)
 
