@@ -16,6 +16,8 @@ mod plot;
 mod section;
 mod simulate;
 mod stability;
+mod study;
+mod sweep;
 mod table;
 mod tolerance;
 mod urdf;
@@ -62,6 +64,7 @@ enum Command {
     Section(section::Args),
     Paper(paper::Args),
     Tolerance(tolerance::Args),
+    Sweep(sweep::Args),
     Stability(stability::Args),
     Replay(bag::ReplayArgs),
     Bag(bag::BagArgs),
@@ -87,6 +90,7 @@ pub fn run() -> ExitCode {
         Some(Command::Section(a)) => section::run(a),
         Some(Command::Paper(a)) => paper::run(a),
         Some(Command::Tolerance(a)) => tolerance::run(a),
+        Some(Command::Sweep(a)) => sweep::run(a),
         Some(Command::Stability(a)) => stability::run(a),
         Some(Command::Replay(a)) => bag::replay(a),
         Some(Command::Bag(a)) => bag::run(a),

@@ -326,6 +326,124 @@ fn draw_stability<DB: DrawingBackend>(
     root.present()
 }
 
+/// A heat map over two swept keys: one cell per grid point, coloured by
+/// its value (viridis, the grid's least to its largest), the value written
+/// in the cell, a colour bar beside.
+pub struct HeatFigure<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// x-axis label, with its unit.
+    pub x_label: &'a str,
+    /// y-axis label, with its unit.
+    pub y_label: &'a str,
+    /// What the colour shows, with its unit.
+    pub value_label: &'a str,
+    /// The x key's values, increasing.
+    pub xs: &'a [f64],
+    /// The y key's values, increasing.
+    pub ys: &'a [f64],
+    /// One row per y, one value per x; NaN: no value (grey).
+    pub values: &'a [Vec<f64>],
+}
+
+fn draw_heat<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    fig: &HeatFigure,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    use plotters::style::colors::colormaps::ViridisRGB;
+    root.fill(&WHITE)?;
+    let (main, bar) = root.split_horizontally(SIZE.0 - 170);
+    let finite = || {
+        fig.values
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|v| v.is_finite())
+    };
+    let lo = finite().fold(f64::INFINITY, f64::min);
+    let hi = finite().fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 0.5, lo + 0.5)
+    };
+    let color = |v: f64| {
+        if v.is_finite() {
+            ViridisRGB::get_color_normalized(v, lo, hi)
+        } else {
+            RGBColor(200, 200, 200)
+        }
+    };
+    let (xe, ye) = (cell_edges(fig.xs), cell_edges(fig.ys));
+    let mut chart = ChartBuilder::on(&main)
+        .caption(fig.title, ("sans-serif", 24))
+        .margin(20)
+        .x_label_area_size(55)
+        .y_label_area_size(90)
+        .build_cartesian_2d(xe[0].0..xe[xe.len() - 1].1, ye[0].0..ye[ye.len() - 1].1)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(fig.x_label)
+        .y_desc(fig.y_label)
+        .label_style(("sans-serif", 18))
+        .axis_desc_style(("sans-serif", 20))
+        .draw()?;
+    for (row, &(ya, yb)) in fig.values.iter().zip(&ye) {
+        chart.draw_series(
+            row.iter()
+                .zip(&xe)
+                .map(|(&v, &(xa, xb))| Rectangle::new([(xa, ya), (xb, yb)], color(v).filled())),
+        )?;
+    }
+    // The values in the cells, when there is room for them.
+    if fig.xs.len() <= 12 && fig.ys.len() <= 16 {
+        for (row, &y) in fig.values.iter().zip(fig.ys) {
+            for (&v, &x) in row.iter().zip(fig.xs) {
+                let f = if v.is_finite() {
+                    (v - lo) / (hi - lo)
+                } else {
+                    1.0
+                };
+                let ink = if f > 0.6 { BLACK } else { WHITE };
+                chart.draw_series(std::iter::once(Text::new(
+                    format!("{v:.4}"),
+                    (x, y),
+                    ("sans-serif", 15).into_font().color(&ink).pos(
+                        plotters::style::text_anchor::Pos::new(
+                            plotters::style::text_anchor::HPos::Center,
+                            plotters::style::text_anchor::VPos::Center,
+                        ),
+                    ),
+                )))?;
+            }
+        }
+    }
+    // The colour bar.
+    let steps = 64;
+    let mut scale = ChartBuilder::on(&bar)
+        .margin_top(60)
+        .margin_bottom(75)
+        .margin_right(10)
+        .y_label_area_size(90)
+        .caption(fig.value_label, ("sans-serif", 16))
+        .build_cartesian_2d(0.0..1.0, lo..hi)?;
+    scale
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .label_style(("sans-serif", 15))
+        .draw()?;
+    scale.draw_series((0..steps).map(|i| {
+        let (a, b) = (
+            lo + (hi - lo) * i as f64 / steps as f64,
+            lo + (hi - lo) * (i + 1) as f64 / steps as f64,
+        );
+        Rectangle::new([(0.0, a), (1.0, b)], color(0.5 * (a + b)).filled())
+    }))?;
+    root.present()
+}
+
 /// What a figure draws.
 pub enum Figure<'a> {
     /// Lines.
@@ -334,6 +452,8 @@ pub enum Figure<'a> {
     Hist(HistFigure<'a>),
     /// A stability map.
     Stability(StabilityFigure<'a>),
+    /// A heat map.
+    Heat(HeatFigure<'a>),
 }
 
 /// Writes `<stem>.png` and `<stem>.svg`; returns their paths.
@@ -350,6 +470,7 @@ pub fn save(stem: &Path, fig: &Figure) -> anyhow::Result<Vec<PathBuf>> {
             Figure::Lines(f) => draw_lines(&root, f),
             Figure::Hist(f) => draw_hist(&root, f),
             Figure::Stability(f) => draw_stability(&root, f),
+            Figure::Heat(f) => draw_heat(&root, f),
         }
         .map_err(|e| anyhow!("cannot draw {}: {e}", png.display()))?;
     }
@@ -362,6 +483,7 @@ pub fn save(stem: &Path, fig: &Figure) -> anyhow::Result<Vec<PathBuf>> {
             Figure::Lines(f) => draw_lines(&root, f),
             Figure::Hist(f) => draw_hist(&root, f),
             Figure::Stability(f) => draw_stability(&root, f),
+            Figure::Heat(f) => draw_heat(&root, f),
         }
         .map_err(|e| anyhow!("cannot draw {}: {e}", svg.display()))?;
     }

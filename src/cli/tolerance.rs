@@ -1,19 +1,23 @@
 //! `flexcrank tolerance`: Monte-Carlo over the rod's tolerance band.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use flexcrank::section::{Grade, Tube, TubeSpec};
+use flexcrank::section::Tube;
 use flexcrank::stats::{summarize, Summary};
-use flexcrank::study::tolerance::{draw_tubes, sensitivity, with_rod_tube, Distribution, Draw};
+use flexcrank::study::tolerance::{
+    draw_tube, with_rod_tube, Draw, SampleRow, SensitivityFit, COLUMNS,
+};
 use flexcrank::study::{self};
 use flexcrank::ModelConfig;
 
-use super::output::{write_atomic, Progress};
+use super::output::write_atomic;
 use super::plot::{save, Figure, HistFigure};
+use super::study::{
+    open_study, run_parallel, sha256_hex, write_shard, DrawArgs, Draws, MergeArgs, ShardArgs,
+    Streamed,
+};
 use super::table::Table;
 use super::{load_params, steps_for, BadInput};
 
@@ -24,171 +28,232 @@ use super::{load_params, steps_for, BadInput};
 /// follow the tube), and reports the distribution of the peak rod midspan
 /// deflection and of the first natural frequency: percentiles, histograms
 /// (PNG and SVG) and the linear sensitivity to each diameter. Deterministic
-/// for a given seed; samples run in parallel. Writes into DIR: samples.csv,
-/// summary.md, hist_peak.{png,svg}, hist_f1.{png,svg}.
+/// for a given seed, sample by sample: each sample draws from a random
+/// stream of its own index, so a study split with --shard and merged with
+/// `tolerance merge` is the same, byte for byte. Samples run in parallel.
+/// Writes into DIR: samples.csv, summary.md, hist_peak.{png,svg},
+/// hist_f1.{png,svg}.
 #[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct Args {
+    #[command(subcommand)]
+    merge: Option<MergeCommand>,
     /// Mechanism config (ROS 2 parameter file); its rod section is replaced per sample.
-    #[arg(long, value_name = "FILE")]
-    config: PathBuf,
+    #[arg(long, value_name = "FILE", required = true)]
+    config: Option<PathBuf>,
     /// Number of samples.
-    #[arg(long, value_name = "N")]
-    samples: usize,
-    /// Seed of the random draws.
-    #[arg(long, value_name = "S", default_value_t = 1)]
-    seed: u64,
+    #[arg(long, value_name = "N", required = true)]
+    samples: Option<u64>,
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR", default_value = "tolerance")]
     out: PathBuf,
-    /// Simulated time per sample, s.
-    #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
-    duration: f64,
-    /// Distribution within each band: uniform, or normal (centred, σ = band/6, truncated to the band).
-    #[arg(long, value_enum, default_value_t = DistArg::Uniform)]
-    distribution: DistArg,
-    /// Nominal outer diameter of the rod, mm (paper: 16).
-    #[arg(long, value_name = "MM", default_value_t = 16.0)]
-    outer_diameter: f64,
-    /// Nominal inner diameter of the rod, mm (paper: 10).
-    #[arg(long, value_name = "MM", default_value_t = 10.0)]
-    inner_diameter: f64,
-    /// ISO 286 grade of the outer diameter (paper: IT11).
-    #[arg(long, value_name = "ITn", default_value = "IT11")]
-    outer_grade: Grade,
-    /// ISO 286 grade of the inner diameter (paper: IT12).
-    #[arg(long, value_name = "ITn", default_value = "IT12")]
-    inner_grade: Grade,
+    #[command(flatten)]
+    draw: DrawArgs,
+    #[command(flatten)]
+    shard: ShardArgs,
 }
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug)]
-enum DistArg {
-    Uniform,
-    Normal,
+#[derive(clap::Subcommand, Debug)]
+enum MergeCommand {
+    /// Merges the shards of one study into the outputs an unsharded run
+    /// writes, byte for byte, after checking that the shards' headers agree
+    /// (format, flexcrank binary, config, seed, options) and that their
+    /// indices are exactly 0 … n − 1, each rows file whole.
+    Merge(MergeArgs),
 }
 
-/// The result of one sample.
-#[derive(Clone, Copy)]
-struct Outcome {
-    tube: Tube,
-    peak: f64,
-    t_peak: f64,
-    f1: f64,
+/// Everything that decides a study's rows and outputs: what a shard's
+/// header carries, and what a merge writes its summary from.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Study {
+    command: String,
+    config: String,
+    config_sha256: String,
+    samples: u64,
+    #[serde(flatten)]
+    draws: Draws,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    if a.samples == 0 {
+    if let Some(MergeCommand::Merge(m)) = a.merge {
+        return merge(m);
+    }
+    let (Some(config_path), Some(samples)) = (a.config.clone(), a.samples) else {
+        return Err(BadInput("--config and --samples are required".into()).into());
+    };
+    if samples == 0 {
         return Err(BadInput("--samples must be at least 1".into()).into());
     }
-    let config = load_params(&a.config)?.model;
-    let steps = steps_for(a.duration, config.dt, "--duration", false)?;
-    let spec = TubeSpec {
-        outer_mm: a.outer_diameter,
-        inner_mm: a.inner_diameter,
-        outer_grade: a.outer_grade,
-        inner_grade: a.inner_grade,
+    let shard = a.shard.resolve()?;
+    let config_bytes = std::fs::read(&config_path).map_err(|e| {
+        anyhow::Error::new(e).context(BadInput(format!(
+            "cannot read config {}",
+            config_path.display()
+        )))
+    })?;
+    let config = load_params(&config_path)?.model;
+    let steps = steps_for(a.draw.duration, config.dt, "--duration", false)?;
+    let study = Study {
+        command: "tolerance".into(),
+        config: config_path.display().to_string(),
+        config_sha256: sha256_hex(&config_bytes),
+        samples,
+        draws: Draws::from(&a.draw),
     };
-    let bands = spec.evaluate()?; // checks the spec as a whole
-    let dist = match a.distribution {
-        DistArg::Uniform => Distribution::Uniform,
-        DistArg::Normal => Distribution::TruncatedNormal,
+    let spec = study.draws.spec()?;
+    spec.evaluate()?; // checks the spec as a whole
+    let range = match shard {
+        Some(s) => s
+            .range(samples)
+            .map_err(|e| BadInput(format!("--shard: {e}")))?,
+        None => 0..samples,
     };
-    let draws = draw_tubes(&spec, a.samples, a.seed, dist)?;
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create output directory {}", a.out.display()))?;
-
-    let results: Vec<Mutex<Option<anyhow::Result<Outcome>>>> =
-        (0..draws.len()).map(|_| Mutex::new(None)).collect();
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let bar = Progress::new(draws.len() as u64);
-    let workers = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(draws.len());
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                let Some(d) = draws.get(i) else { break };
-                let r = sample(&config, d, steps);
-                if let Ok(mut slot) = results[i].lock() {
-                    *slot = Some(r);
-                }
-                bar.set(done.fetch_add(1, Ordering::SeqCst) as u64 + 1);
-            });
+    let (seed, dist) = (a.draw.seed, a.draw.distribution.distribution());
+    let (rows, run) = run_parallel(range.clone(), |i| {
+        let d = draw_tube(&spec, seed, i, dist)?;
+        sample(&config, i, &d, steps).with_context(|| format!("{d:?}"))
+    })?;
+    match shard {
+        Some(s) => {
+            let mut text = String::with_capacity(rows.len() * 160);
+            text.push_str(COLUMNS);
+            text.push('\n');
+            for r in &rows {
+                text.push_str(&r.line());
+                text.push('\n');
+            }
+            let json = serde_json::to_value(&study).context("cannot encode the study")?;
+            let elapsed = run.elapsed_s;
+            write_shard(&a.out, s, samples, json, &text, run)?;
+            eprintln!(
+                "shard {s}: samples {}..{} written to {} in {elapsed:.1} s",
+                range.start,
+                range.end,
+                a.out.display(),
+            );
+            Ok(())
         }
-    });
-    bar.finish();
-    let mut outcomes = Vec::with_capacity(draws.len());
-    for (i, slot) in results.into_iter().enumerate() {
-        let r = slot
-            .into_inner()
-            .map_err(|_| anyhow::anyhow!("sample {i}: worker panicked"))?
-            .with_context(|| format!("sample {i} did not run"))?;
-        outcomes.push(r.with_context(|| format!("sample {i} ({:?})", draws[i]))?);
+        None => {
+            let mut out = Outputs::create(&a.out, samples)?;
+            for r in &rows {
+                out.push(r)?;
+            }
+            out.finish(&study)
+        }
     }
-
-    let mut csv = Table::new(&[
-        "sample",
-        "outer_diameter_mm",
-        "inner_diameter_mm",
-        "wall_mm",
-        "area_m2",
-        "second_moment_m4",
-        "peak_mid_defl_m",
-        "t_peak_s",
-        "f1_hz",
-    ]);
-    for (i, o) in outcomes.iter().enumerate() {
-        csv.row(&[
-            i.to_string(),
-            o.tube.outer_diameter_mm.to_string(),
-            o.tube.inner_diameter_mm.to_string(),
-            o.tube.wall_mm.to_string(),
-            format!("{:e}", o.tube.area_m2),
-            format!("{:e}", o.tube.second_moment_m4),
-            format!("{:e}", o.peak),
-            o.t_peak.to_string(),
-            o.f1.to_string(),
-        ]);
-    }
-    let csv = csv.csv();
-    write_atomic(&a.out.join("samples.csv"), csv.as_bytes())?;
-    let peaks_um: Vec<f64> = outcomes.iter().map(|o| o.peak * 1e6).collect();
-    let f1: Vec<f64> = outcomes.iter().map(|o| o.f1).collect();
-    let bins = (draws.len() as f64).sqrt().ceil().clamp(5.0, 40.0) as usize;
-    for (stem, title, x_label, values) in [
-        (
-            "hist_peak",
-            "Peak rod midspan deflection across the tolerance band",
-            "peak |mid_defl|, µm",
-            &peaks_um,
-        ),
-        (
-            "hist_f1",
-            "First natural frequency (φ = 0) across the tolerance band",
-            "f1, Hz",
-            &f1,
-        ),
-    ] {
-        let fig = HistFigure {
-            title,
-            x_label,
-            values,
-            bins,
-        };
-        save(&a.out.join(stem), &Figure::Hist(fig))?;
-    }
-    let md = summary(&a, &spec, &bands, &draws, &peaks_um, &f1)?;
-    write_atomic(&a.out.join("summary.md"), md.as_bytes())?;
-    print!("{md}");
-    Ok(())
 }
 
-fn sample(config: &ModelConfig, d: &Draw, steps: u64) -> anyhow::Result<Outcome> {
+fn merge(m: MergeArgs) -> anyhow::Result<()> {
+    let (shards, study): (_, Study) = open_study(&m.shards, "tolerance")?;
+    let mut out = Outputs::create(&m.out, shards.header.n)?;
+    shards.each_row(COLUMNS, |index, line| {
+        out.push(&SampleRow::parse(line, index)?)
+    })?;
+    out.finish(&study)
+}
+
+/// The outputs of a whole study, fed its rows in index order: samples.csv
+/// streams to disk, the two quantities are kept for the percentiles and
+/// histograms (16 bytes a sample), the fits run as the rows come.
+struct Outputs {
+    dir: PathBuf,
+    csv: Streamed,
+    next: u64,
+    n: u64,
+    peaks_um: Vec<f64>,
+    f1: Vec<f64>,
+    fit_peak: SensitivityFit,
+    fit_f1: SensitivityFit,
+}
+
+impl Outputs {
+    fn create(dir: &Path, n: u64) -> anyhow::Result<Self> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create output directory {}", dir.display()))?;
+        let mut csv = Streamed::create(&dir.join("samples.csv"))?;
+        csv.line(COLUMNS)?;
+        let cap = usize::try_from(n).unwrap_or(usize::MAX).min(1 << 24);
+        Ok(Outputs {
+            dir: dir.to_path_buf(),
+            csv,
+            next: 0,
+            n,
+            peaks_um: Vec::with_capacity(cap),
+            f1: Vec::with_capacity(cap),
+            fit_peak: SensitivityFit::default(),
+            fit_f1: SensitivityFit::default(),
+        })
+    }
+
+    fn push(&mut self, r: &SampleRow) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            r.index == self.next,
+            "sample {} where {} belongs",
+            r.index,
+            self.next
+        );
+        self.next += 1;
+        self.csv.line(&r.line())?;
+        let d = Draw {
+            outer_mm: r.tube.outer_diameter_mm,
+            inner_mm: r.tube.inner_diameter_mm,
+        };
+        self.peaks_um.push(r.peak * 1e6);
+        self.f1.push(r.f1);
+        self.fit_peak.push(&d, r.peak * 1e6);
+        self.fit_f1.push(&d, r.f1);
+        Ok(())
+    }
+
+    fn finish(self, study: &Study) -> anyhow::Result<()> {
+        anyhow::ensure!(self.next == self.n, "{} samples of {}", self.next, self.n);
+        let Outputs {
+            dir,
+            csv,
+            n,
+            peaks_um,
+            f1,
+            fit_peak,
+            fit_f1,
+            ..
+        } = self;
+        csv.commit()?;
+        let bins = (n as f64).sqrt().ceil().clamp(5.0, 40.0) as usize;
+        for (stem, title, x_label, values) in [
+            (
+                "hist_peak",
+                "Peak rod midspan deflection across the tolerance band",
+                "peak |mid_defl|, µm",
+                &peaks_um,
+            ),
+            (
+                "hist_f1",
+                "First natural frequency (φ = 0) across the tolerance band",
+                "f1, Hz",
+                &f1,
+            ),
+        ] {
+            let fig = HistFigure {
+                title,
+                x_label,
+                values,
+                bins,
+            };
+            save(&dir.join(stem), &Figure::Hist(fig))?;
+        }
+        let md = summary(study, &peaks_um, &f1, [&fit_peak, &fit_f1])?;
+        write_atomic(&dir.join("summary.md"), md.as_bytes())?;
+        print!("{md}");
+        Ok(())
+    }
+}
+
+fn sample(config: &ModelConfig, index: u64, d: &Draw, steps: u64) -> anyhow::Result<SampleRow> {
     let tube = Tube::new(d.outer_mm, d.inner_mm)?;
     let cfg = with_rod_tube(config, &tube)?;
     let r = study::run(&cfg, steps, |_| {})?;
-    Ok(Outcome {
+    Ok(SampleRow {
+        index,
         tube,
         peak: r.peak_mid_defl,
         t_peak: r.t_peak,
@@ -207,13 +272,13 @@ fn stats_row(name: &str, unit: &str, s: &Summary) -> Vec<String> {
 }
 
 fn summary(
-    a: &Args,
-    spec: &TubeSpec,
-    bands: &flexcrank::section::ToleratedTube,
-    draws: &[Draw],
+    study: &Study,
     peaks_um: &[f64],
     f1: &[f64],
+    fits: [&SensitivityFit; 2],
 ) -> anyhow::Result<String> {
+    let spec = study.draws.spec()?;
+    let bands = spec.evaluate()?;
     let (o_lo, o_hi) = spec.outer_band_mm()?;
     let (i_lo, i_hi) = spec.inner_band_mm()?;
     let mut dist = Table::new(&["quantity", "min", "p5", "p50", "p95", "max", "mean", "std"]);
@@ -227,8 +292,8 @@ fn summary(
         "over the inner band",
         "R²",
     ]);
-    for (name, unit, y) in [("peak abs(mid_defl)", "µm", peaks_um), ("f1", "Hz", f1)] {
-        match sensitivity(draws, y) {
+    for (name, unit, fit) in [("peak abs(mid_defl)", "µm", fits[0]), ("f1", "Hz", fits[1])] {
+        match fit.finish() {
             Some(fit) => sens.row(&[
                 name.to_string(),
                 format!("{:+.4} {unit}/mm", fit.outer),
@@ -251,11 +316,11 @@ fn summary(
          the sampled response is not (the peak over a run also depends on the crank's speed \
          history, which the rod's mass changes).\n\n\
          ![peak](hist_peak.png) ![f1](hist_f1.png)\n",
-        a.config.display(),
-        draws.len(),
-        a.seed,
-        a.distribution,
-        a.duration,
+        study.config,
+        study.samples,
+        study.draws.seed,
+        study.draws.distribution,
+        study.draws.duration,
         spec.outer_mm,
         spec.outer_grade,
         o_lo,

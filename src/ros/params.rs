@@ -491,7 +491,7 @@ fn merge(target: &mut Mapping, src: &Mapping) {
 }
 
 /// Sets `a.b.c` in nested maps, creating maps on the way.
-fn set_dotted(map: &mut Mapping, name: &str, value: Value) {
+pub fn set_dotted(map: &mut Mapping, name: &str, value: Value) {
     match name.split_once('.') {
         None => {
             map.insert(Value::String(name.into()), value);

@@ -5,6 +5,7 @@
 //! writes the files.
 
 pub mod paper;
+pub mod shard;
 pub mod stability;
 pub mod tolerance;
 
@@ -105,7 +106,7 @@ mod tests {
     #[test]
     fn first_frequency_sensitivity_follows_beam_theory() {
         let spec = paper_rod_spec();
-        let draws = draw_tubes(&spec, 30, 5, Distribution::Uniform).unwrap();
+        let draws = draw_tubes(&spec, 0..30, 5, Distribution::Uniform).unwrap();
         let base = ModelConfig::paper_max_stiffness();
         let f1: Vec<f64> = draws
             .iter()

@@ -236,6 +236,27 @@ pub fn csv_column(path: &Path, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// Every file of directory `a` is in `b` with the same bytes, and no other.
+pub fn same_files(a: &Path, b: &Path) {
+    let names = |d: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap_or_else(|e| panic!("{}: {e}", d.display()))
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names(a), names(b), "{} vs {}", a.display(), b.display());
+    for n in names(a) {
+        assert!(
+            std::fs::read(a.join(&n)).unwrap() == std::fs::read(b.join(&n)).unwrap(),
+            "{n} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
 /// Runs the flexcrank binary to completion.
 pub fn flexcrank(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_flexcrank"))
