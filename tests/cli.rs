@@ -48,6 +48,63 @@ fn assert_failed(o: &Output, code: i32, text: &str) {
 
 /// The CSV holds the header of the issue, one row per sample, and exactly
 /// the numbers the library computes (round-trip formatting).
+/// The step size guard: a dt that resolves the first mode with fewer than
+/// 20 steps per period is warned about, with the mode's frequency (that
+/// `modes` prints for the same config) and the steps per period it gives
+/// (1 / (f₁·dt)); the paper's 1e-5 s is not.
+#[test]
+fn simulate_warns_of_a_step_that_under_resolves_the_first_mode() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = preset("paper-max-stiffness.yaml");
+    let text = std::fs::read_to_string(&paper).unwrap();
+    assert!(text.contains("dt: 1.0e-5"));
+    let cfg = dir.path().join("coarse.yaml");
+    std::fs::write(&cfg, text.replacen("dt: 1.0e-5", "dt: 5.0e-4", 1)).unwrap();
+    let modes = flexcrank(&["modes", "--config", cfg.to_str().unwrap(), "--count", "1"]);
+    assert!(modes.status.success(), "{}", stderr(&modes));
+    let f1: f64 = String::from_utf8_lossy(&modes.stdout)
+        .lines()
+        .find_map(|l| {
+            let v: Vec<&str> = l.split_whitespace().collect();
+            (v.first() == Some(&"1")).then(|| v[1].parse().unwrap())
+        })
+        .expect("mode 1");
+    let out = dir.path().join("coarse.csv");
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--duration",
+        "0.01",
+        "--output",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    let steps = 1.0 / (f1 * 5e-4);
+    for want in [
+        format!("{f1:.2} Hz"),
+        format!("{steps:.1} steps per period, fewer than 20"),
+    ] {
+        assert!(err.contains(&want), "wanted {want:?} in: {err}");
+    }
+    let fine = dir.path().join("fine.csv");
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        &paper,
+        "--duration",
+        "0.01",
+        "--output",
+        fine.to_str().unwrap(),
+    ]);
+    assert!(
+        o.status.success() && !stderr(&o).contains("steps per period"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 #[test]
 fn simulate_writes_the_documented_csv() {
     let dir = tempfile::tempdir().unwrap();

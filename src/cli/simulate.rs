@@ -140,6 +140,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let dt = params.model.dt;
     let total = steps_for(a.duration, dt, "--duration", false)?;
     let every = steps_for(a.sample_interval, dt, "--sample-interval", true)?.max(1);
+    // The step size guard: a step that under-resolves the first mode.
+    match flexcrank::model::first_mode_resolution(&params.model) {
+        Ok(r) => {
+            if let Some(w) = r.warning(dt) {
+                eprintln!("flexcrank: warning: {w}");
+            }
+        }
+        Err(e) => eprintln!("flexcrank: warning: no modal analysis for the step size guard: {e}"),
+    }
     let mut sim = Simulator::new(&params.model).context("cannot start the simulator")?;
     let limit = params.model.deflection_limit();
     // The node's limits: the rig's speed, and the small-strain bound where

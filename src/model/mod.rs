@@ -228,6 +228,63 @@ pub struct ModalAnalysis {
     pub dof_names: Vec<String>,
 }
 
+/// The fewest solver steps per period of the first elastic mode that the
+/// step size guard accepts without a warning: at 20, the trapezoidal
+/// rule's period elongation, (ω·dt)²/12, is 0.82 % (Newmark's
+/// average-acceleration rule has no amplitude error, only this one).
+pub const MIN_STEPS_PER_PERIOD: f64 = 20.0;
+
+/// How well `dt` resolves the first elastic mode at φ = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resolution {
+    /// The first mode's frequency, Hz.
+    pub f1_hz: f64,
+    /// Solver steps per its period, 1 / (f₁·dt).
+    pub steps_per_period: f64,
+    /// The trapezoidal rule's relative period elongation there, (ω·dt)²/12.
+    pub period_error: f64,
+}
+
+impl Resolution {
+    /// Whether the step is coarser than [`MIN_STEPS_PER_PERIOD`] allows.
+    pub fn is_coarse(&self) -> bool {
+        self.steps_per_period < MIN_STEPS_PER_PERIOD
+    }
+
+    /// The guard's warning for a step `dt`, if it is too coarse.
+    pub fn warning(&self, dt: f64) -> Option<String> {
+        self.is_coarse().then(|| {
+            format!(
+                "dt = {dt:e} s resolves the first elastic mode ({:.2} Hz at φ = 0) with {:.1} steps \
+                 per period, fewer than {MIN_STEPS_PER_PERIOD}: its period comes out {:.2} % long \
+                 ((ω·dt)²/12) and the deflections lose accuracy; a dt of at most {:.2e} s resolves it",
+                self.f1_hz,
+                self.steps_per_period,
+                100.0 * self.period_error,
+                1.0 / (MIN_STEPS_PER_PERIOD * self.f1_hz)
+            )
+        })
+    }
+}
+
+/// How well the configured step resolves the first elastic mode (at φ = 0).
+///
+/// # Errors
+/// [`ModesError`] if the modal analysis fails or finds no elastic mode.
+pub fn first_mode_resolution(config: &ModelConfig) -> Result<Resolution, ModesError> {
+    let f1_hz = modal_analysis(config, 0.0)?
+        .modes
+        .first()
+        .map(|m| m.frequency_hz)
+        .ok_or(ModesError::NoElasticMode)?;
+    let wh = 2.0 * std::f64::consts::PI * f1_hz * config.dt;
+    Ok(Resolution {
+        f1_hz,
+        steps_per_period: 1.0 / (f1_hz * config.dt),
+        period_error: wh * wh / 12.0,
+    })
+}
+
 /// The natural modes of the configured formulation at crank angle `phi`.
 ///
 /// # Errors

@@ -419,6 +419,14 @@ fn log_start(
         nc.command_timeout,
         nc.max_speed
     );
+    match crate::model::first_mode_resolution(model) {
+        Ok(r) => {
+            if let Some(w) = r.warning(model.dt) {
+                log::warn!("{w}");
+            }
+        }
+        Err(e) => log::warn!("no modal analysis for the step size guard: {e}"),
+    }
     log::info!(
         "subscribes {}; publishes {}, keep-last {}; services {} (std_srvs/Trigger), {} (std_srvs/SetBool), {} (flexcrank_msgs/InjectFault), {} (flexcrank_msgs/ClearFaults)",
         describe(&ends.resolved, nc, &params.rig, Direction::In),

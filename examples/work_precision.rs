@@ -1,0 +1,423 @@
+//! The work-precision benchmark against Exudyn: for each code, formulation
+//! and step, the error against a converged reference and the wall time,
+//! measured interleaved in one invocation. Run it through
+//! `benches/peers/work-precision` (which builds and finds the Python with
+//! Exudyn); by hand:
+//!
+//!     PY=target/exudyn-venv/bin/python target/release/examples/work_precision [ROUNDS]
+//!
+//! - **The reference:** Exudyn's 8-element ANCF rod (geometrically exact)
+//!   at h = 2.5·10⁻⁶ s over [0, 2] s, the paper's torque law, full Newton
+//!   to an increment of 1e-12: an independent converged solution, not
+//!   flexcrank's. The timed Exudyn runs use the fixed-step comparison's
+//!   settings (generalized-α in Newmark form, modified Newton, relTol 1e-7,
+//!   absTol 1e-6 N; see `exudyn_args` for why not 1e-9).
+//!   Computed once and cached in target/work-precision/ under the hash of
+//!   its inputs (the script, its arguments, Exudyn's version).
+//! - **The runs:** Exudyn at h ∈ {1, 2, 5, 10, 20}·10⁻⁵ s; flexcrank's
+//!   coupled and KED formulations at n_rod = 8 at the same steps and at
+//!   5·10⁻⁴ and 10⁻³ s. Each a whole command (`simulate`, the script) over
+//!   2 s with a CSV row every 1 ms, timed from start to exit; ROUNDS
+//!   rounds (default 3), every case once per round, the best time kept.
+//! - **The errors:** rms and max of mid_defl's difference from the
+//!   reference at the 1-ms rows, as a share of the reference's peak
+//!   |mid_defl|; and |Δφ(2 s)|.
+//! - **Output:** a table, target/work-precision/work_precision.png (error
+//!   against time per simulated second, log–log, a line per code and
+//!   formulation), and the headline: at an equal error of 0.5 % rms, the
+//!   time of flexcrank's cheapest run that meets it over Exudyn's.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use plotters::prelude::*;
+use sha2::{Digest, Sha256};
+
+const DURATION: f64 = 2.0;
+const EXUDYN_STEPS: [f64; 5] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4];
+const FLEX_STEPS: [f64; 7] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3];
+const REFERENCE_STEP: f64 = 2.5e-6;
+const GOAL_RMS: f64 = 0.5;
+
+fn repo() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn exe() -> PathBuf {
+    let me = std::env::current_exe().expect("own path");
+    me.parent()
+        .and_then(|p| p.parent())
+        .expect("target/release")
+        .join("flexcrank")
+}
+
+fn python() -> String {
+    std::env::var("PY").expect("PY: the Python with Exudyn (benches/peers/setup-venv prints it)")
+}
+
+/// (t, phi, mid_defl) rows of a CSV with those columns named.
+fn columns(path: &Path) -> Vec<(f64, f64, f64)> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let at = |n: &str| head.iter().position(|h| *h == n).expect(n);
+    let (t, p, d) = (at("t"), at("phi"), at("mid_defl"));
+    lines
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            let f = |i: usize| v[i].parse::<f64>().expect("a number");
+            (f(t), f(p), f(d))
+        })
+        .collect()
+}
+
+/// One case: a label, the code's line in the figure, and its command.
+struct Case {
+    code: &'static str,
+    h: f64,
+    program: String,
+    args: Vec<String>,
+    csv: PathBuf,
+}
+
+/// The script's arguments at step `h`: for a timed run, its speed-peer
+/// settings (modified Newton, relTol 1e-7, absTol 1e-6 N: 1e-9 N is below
+/// the residual's round-off floor of a few 1e-8 N with 8 elements, and
+/// Newton stalls in the first steps; the script's docstring); for the
+/// reference, full Newton to an increment of 1e-12.
+fn exudyn_args(h: f64, csv: &Path, reference: bool) -> Vec<String> {
+    let newton: [&str; 6] = if reference {
+        [
+            "--newton",
+            "full",
+            "--inc-tol",
+            "1e-12",
+            "--rel-tol",
+            "1e-7",
+        ]
+    } else {
+        [
+            "--newton",
+            "modified",
+            "--rel-tol",
+            "1e-7",
+            "--abs-tol",
+            "1e-6",
+        ]
+    };
+    let mut v: Vec<String> = vec![
+        repo()
+            .join("benches/peers/exudyn_slider_crank.py")
+            .display()
+            .to_string(),
+        "--elements".into(),
+        "8".into(),
+        "--duration".into(),
+        DURATION.to_string(),
+        "--h".into(),
+        format!("{h:e}"),
+        "--output".into(),
+        csv.display().to_string(),
+    ];
+    v.extend(newton.iter().map(|a| a.to_string()));
+    v
+}
+
+/// Wall seconds of a whole command, or the last line it printed on
+/// stderr if it failed (a step too large for the model stops the run).
+fn run(program: &str, args: &[String]) -> Result<f64, String> {
+    let t = Instant::now();
+    let o = Command::new(program)
+        .args(args)
+        .output()
+        .expect("start the case");
+    if o.status.success() {
+        Ok(t.elapsed().as_secs_f64())
+    } else {
+        let err = String::from_utf8_lossy(&o.stderr);
+        Err(err.lines().last().unwrap_or("no message").to_string())
+    }
+}
+
+/// The preset at n_rod = 8, in formulation `f`, at step `h`.
+fn config(dir: &Path, f: &str, h: f64) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("config/paper-max-stiffness.yaml"))
+        .expect("the preset");
+    let mut out = String::new();
+    let (mut rod, mut dt, mut form) = (false, false, false);
+    for line in text.lines() {
+        let trimmed = line.trim_start();
+        let indent = &line[..line.len() - trimmed.len()];
+        if trimmed.starts_with("n_rod:") {
+            out.push_str(&format!("{indent}n_rod: 8\n"));
+            rod = true;
+        } else if trimmed.starts_with("dt:") {
+            out.push_str(&format!("{indent}dt: {h:e}\n"));
+            dt = true;
+        } else if trimmed.starts_with("formulation:") {
+            out.push_str(&format!("{indent}formulation: {f}\n"));
+            form = true;
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    assert!(
+        rod && dt && form,
+        "the preset has n_rod, dt and formulation keys"
+    );
+    let path = dir.join(format!("{f}-{h:e}.yaml"));
+    std::fs::write(&path, out).expect("write a config");
+    path
+}
+
+struct Measured {
+    code: &'static str,
+    h: f64,
+    rms_pct: f64,
+    max_pct: f64,
+    dphi: f64,
+    wall_per_s: f64,
+}
+
+fn main() {
+    let rounds: usize = std::env::args()
+        .nth(1)
+        .map_or(3, |a| a.parse().expect("ROUNDS"));
+    let py = python();
+    let dir = repo().join("target/work-precision");
+    std::fs::create_dir_all(&dir).expect("target/work-precision");
+    // The reference, cached under the hash of what decides it.
+    let script =
+        std::fs::read(repo().join("benches/peers/exudyn_slider_crank.py")).expect("the script");
+    let version = Command::new(&py)
+        .args(["-c", "import exudyn; print(exudyn.config.Version())"])
+        .output()
+        .expect("python");
+    let mut h = Sha256::new();
+    h.update(&script);
+    h.update(&version.stdout);
+    h.update(format!("{:?}", exudyn_args(REFERENCE_STEP, Path::new(""), true)).as_bytes());
+    let key: String = h.finalize()[..8]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    let reference = dir.join(format!("reference-{key}.csv"));
+    if !reference.exists() {
+        let tmp = dir.join(format!("reference-{key}.csv.partial"));
+        eprintln!("computing the reference (Exudyn, h = {REFERENCE_STEP:e} s, {DURATION} s): a minute or two");
+        let secs = run(&py, &exudyn_args(REFERENCE_STEP, &tmp, true))
+            .unwrap_or_else(|e| panic!("the reference failed: {e}"));
+        std::fs::rename(&tmp, &reference).expect("rename the reference");
+        eprintln!("reference: {secs:.1} s");
+    }
+    let r = columns(&reference);
+    let peak = r.iter().map(|x| x.2.abs()).fold(0.0, f64::max);
+    let phi_end = r.last().expect("rows").1;
+
+    let mut cases: Vec<Case> = Vec::new();
+    for &h in &EXUDYN_STEPS {
+        let csv = dir.join(format!("exudyn-{h:e}.csv"));
+        cases.push(Case {
+            code: "Exudyn (ANCF, 8 elements)",
+            h,
+            program: py.clone(),
+            args: exudyn_args(h, &csv, false),
+            csv,
+        });
+    }
+    for (code, f) in [
+        ("flexcrank coupled, n_rod = 8", "coupled"),
+        ("flexcrank KED, n_rod = 8", "ked"),
+    ] {
+        for &h in &FLEX_STEPS {
+            let csv = dir.join(format!("{f}-{h:e}.csv"));
+            let cfg = config(&dir, f, h);
+            cases.push(Case {
+                code,
+                h,
+                program: exe().display().to_string(),
+                args: vec![
+                    "simulate".into(),
+                    "--config".into(),
+                    cfg.display().to_string(),
+                    "--duration".into(),
+                    DURATION.to_string(),
+                    "--sample-interval".into(),
+                    "0.001".into(),
+                    "--output".into(),
+                    csv.display().to_string(),
+                ],
+                csv,
+            });
+        }
+    }
+    let mut best = vec![f64::INFINITY; cases.len()];
+    let mut failed: Vec<Option<String>> = vec![None; cases.len()];
+    for round in 0..rounds {
+        for (i, c) in cases.iter().enumerate() {
+            if failed[i].is_some() {
+                continue;
+            }
+            match run(&c.program, &c.args) {
+                Ok(t) => best[i] = best[i].min(t),
+                Err(e) => failed[i] = Some(e),
+            }
+        }
+        eprintln!("round {} of {rounds} done", round + 1);
+    }
+    let mut results = Vec::new();
+    for ((c, &wall), f) in cases.iter().zip(&best).zip(&failed) {
+        if let Some(e) = f {
+            println!("{} at h = {:e} s stopped: {e}", c.code, c.h);
+            continue;
+        }
+        let x = columns(&c.csv);
+        let n = x.len().min(r.len());
+        assert!(n > 1000, "{}: {} rows", c.csv.display(), x.len());
+        let mut sq = 0.0;
+        let mut worst: f64 = 0.0;
+        for k in 0..n {
+            assert!(
+                (x[k].0 - r[k].0).abs() < 1e-9,
+                "{}: row {k} at t = {}, the reference's at {}",
+                c.csv.display(),
+                x[k].0,
+                r[k].0
+            );
+            let d = x[k].2 - r[k].2;
+            sq += d * d;
+            worst = worst.max(d.abs());
+        }
+        results.push(Measured {
+            code: c.code,
+            h: c.h,
+            rms_pct: 100.0 * (sq / n as f64).sqrt() / peak,
+            max_pct: 100.0 * worst / peak,
+            dphi: (x[n - 1].1 - phi_end).abs(),
+            wall_per_s: wall / DURATION,
+        });
+    }
+    println!(
+        "date: {}; reference: Exudyn h = {REFERENCE_STEP:e} s, peak |mid_defl| {:.3} µm, φ(2 s) = {phi_end:.6} rad",
+        String::from_utf8_lossy(
+            &Command::new("date")
+                .args(["-u", "+%Y-%m-%d %H:%M UTC"])
+                .output()
+                .map(|o| o.stdout)
+                .unwrap_or_default()
+        )
+        .trim(),
+        peak * 1e6
+    );
+    println!(
+        "| code | h, s | rms, % of peak | max, % | abs(Δφ(2 s)), rad | wall per simulated s |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for x in &results {
+        println!(
+            "| {} | {:e} | {:.3} | {:.3} | {:.2e} | {:.4} s |",
+            x.code, x.h, x.rms_pct, x.max_pct, x.dphi, x.wall_per_s
+        );
+    }
+    let cheapest = |code: &str| {
+        results
+            .iter()
+            .filter(|x| x.code == code && x.rms_pct <= GOAL_RMS)
+            .min_by(|a, b| a.wall_per_s.total_cmp(&b.wall_per_s))
+    };
+    let exu = cheapest("Exudyn (ANCF, 8 elements)");
+    for code in ["flexcrank coupled, n_rod = 8", "flexcrank KED, n_rod = 8"] {
+        match (cheapest(code), exu) {
+            (Some(f), Some(e)) => println!(
+                "at {GOAL_RMS} % rms: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
+                f.h, f.wall_per_s, e.h, e.wall_per_s, e.wall_per_s / f.wall_per_s
+            ),
+            _ => println!("at {GOAL_RMS} % rms: {code}: no run of both codes meets it"),
+        }
+    }
+    plot(&dir.join("work_precision.png"), &results);
+    println!("figure: {}", dir.join("work_precision.png").display());
+}
+
+fn plot(path: &Path, results: &[Measured]) {
+    // The bitmap backend draws text with ab_glyph from a registered font.
+    if plotters::style::register_font(
+        "sans-serif",
+        plotters::style::FontStyle::Normal,
+        dejavu::sans::regular(),
+    )
+    .is_err()
+    {
+        eprintln!("work_precision: the embedded font was refused; the figure has no text");
+    }
+    let lo_t = results
+        .iter()
+        .map(|x| x.wall_per_s)
+        .fold(f64::INFINITY, f64::min);
+    let hi_t = results.iter().map(|x| x.wall_per_s).fold(0.0, f64::max);
+    let lo_e = results
+        .iter()
+        .map(|x| x.rms_pct)
+        .fold(f64::INFINITY, f64::min);
+    let hi_e = results.iter().map(|x| x.rms_pct).fold(0.0, f64::max);
+    let root = BitMapBackend::new(path, (1200, 700)).into_drawing_area();
+    root.fill(&WHITE).expect("draw");
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Work-precision: mid_defl error against an Exudyn reference at h = 2.5e-6 s",
+            ("sans-serif", 24),
+        )
+        .margin(20)
+        .x_label_area_size(55)
+        .y_label_area_size(80)
+        .build_cartesian_2d(
+            (lo_t * 0.7..hi_t * 1.4).log_scale(),
+            (lo_e * 0.7..hi_e * 1.4).log_scale(),
+        )
+        .expect("axes");
+    chart
+        .configure_mesh()
+        .x_desc("wall time per simulated second, s")
+        .y_desc("rms of mid_defl's error, % of its peak")
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .draw()
+        .expect("mesh");
+    chart
+        .draw_series(LineSeries::new(
+            [(lo_t * 0.7, GOAL_RMS), (hi_t * 1.4, GOAL_RMS)],
+            BLACK.mix(0.4),
+        ))
+        .expect("goal")
+        .label("0.5 % rms")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.4)));
+    for (code, color) in [
+        ("Exudyn (ANCF, 8 elements)", RGBColor(200, 60, 60)),
+        ("flexcrank coupled, n_rod = 8", RGBColor(30, 90, 200)),
+        ("flexcrank KED, n_rod = 8", RGBColor(60, 160, 60)),
+    ] {
+        let pts: Vec<(f64, f64)> = results
+            .iter()
+            .filter(|x| x.code == code)
+            .map(|x| (x.wall_per_s, x.rms_pct))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+            .expect("line")
+            .label(code)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+            .expect("points");
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .expect("legend");
+    root.present().expect("write the figure");
+}
