@@ -1,0 +1,302 @@
+//! How many 1-kHz plants fit on one core: N nodes of config/hil.yaml in
+//! the ROS namespaces /rig0 … /rig{N−1} of one domain, every thread of
+//! every node pinned to one CPU (`node.cpu_affinity`), each driven by a
+//! controller of its own (a ros2-client node per rig, in this process,
+//! pinned to another CPU) that answers each mechanism_state with a torque
+//! command. Before the runs, the bare wake-up loop on that CPU: the host's
+//! floor.
+//!
+//!     ../shared/tools/isolated-net target/release/examples/capacity [SECONDS] [N ...]
+//!
+//! (defaults: 15 s, N = 1 2 4 6 8; BENCH_CPU_LATENCY=US holds a PM QoS
+//! request over the whole bench, as node_bench does). Per N, over the run after a 2-s
+//! warm-up, from each node's /diagnostics reports (1 s apart): the worst
+//! tick lateness p99 of any node, the overruns of all nodes, the lowest
+//! tick rate and real-time factor, and the states the controllers
+//! received. A rig fits if every node keeps its lateness p99 within 1.1×
+//! the bare loop's and no node overruns more than the bare loop wakes up
+//! late (beyond one period) over as long a run. Prints a line per N and
+//! the largest N that fits.
+
+use std::collections::BTreeMap;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
+use flexcrank::ros::node::make_context;
+use flexcrank::ros::pacer::{hold_cpu_latency, measure_wakeups, pin_to, LATENCY_DEVICE};
+use flexcrank::ros::peer::{diag_number, node, topic};
+use futures::StreamExt;
+
+const DOMAIN: u16 = 91;
+/// The CPU the plants share, and the one the controllers run on.
+const PLANT_CPU: usize = 0;
+const CONTROLLER_CPU: usize = 1;
+
+fn node_exe() -> std::path::PathBuf {
+    let me = std::env::current_exe().expect("own path");
+    me.parent()
+        .and_then(|p| p.parent())
+        .expect("target/release")
+        .join("flexcrank")
+}
+
+fn start(k: usize) -> Child {
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/config/hil.yaml");
+    // taskset: this process's threads are pinned to the controllers' CPU,
+    // which a child would inherit; the node's own node.cpu_affinity then
+    // pins each of its threads as the config says.
+    Command::new("taskset")
+        .args(["-c", &PLANT_CPU.to_string()])
+        .arg(node_exe())
+        .args(["node", "--config", cfg, "--ros-args", "-r"])
+        .arg(format!("__ns:=/rig{k}"))
+        .args(["-p", &format!("node.cpu_affinity:=[{PLANT_CPU}]")])
+        .args(["-p", "node.command_timeout:=10.0"])
+        .env("ROS_DOMAIN_ID", DOMAIN.to_string())
+        .stdout(Stdio::null())
+        .stderr(
+            std::fs::File::create(std::env::temp_dir().join(format!("capacity-rig{k}.log")))
+                .expect("a log file"),
+        )
+        .spawn()
+        .expect("start the node (cargo build --release first)")
+}
+
+/// Per node (its hardware_id): the reports after the warm-up.
+#[derive(Default, Debug, Clone)]
+struct Seen {
+    p99_us: Vec<f64>,
+    /// The node's overrun count (since its start) at the first and the
+    /// last report of the window.
+    overruns: (f64, f64),
+    rate_min: f64,
+    rtf_min: f64,
+}
+
+struct Run {
+    lateness_p99_worst: f64,
+    overruns: f64,
+    rate_min: f64,
+    rtf_min: f64,
+    states: u64,
+    reports: usize,
+}
+
+async fn run(n: usize, seconds: f64) -> Run {
+    let mut children: Vec<Child> = (0..n).map(start).collect();
+    let ctx = make_context(DOMAIN, false).expect("a DDS context");
+    let mut diag_node = node(&ctx, "capacity_diagnostics").expect("a node");
+    let td = topic(
+        &diag_node,
+        "/diagnostics",
+        "diagnostic_msgs",
+        "DiagnosticArray",
+    )
+    .expect("topic");
+    let diag = diag_node
+        .create_subscription::<DiagnosticArray>(&td, None)
+        .expect("subscription");
+    let mut nodes = vec![diag_node];
+    let states = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let mut tasks = Vec::new();
+    let mut started = Vec::new();
+    for k in 0..n {
+        let mut nd = node(&ctx, &format!("capacity_controller_{k}")).expect("a node");
+        let tc = topic(
+            &nd,
+            &format!("/rig{k}/torque_command"),
+            "std_msgs",
+            "Float64",
+        )
+        .expect("topic");
+        let tm = topic(
+            &nd,
+            &format!("/rig{k}/mechanism_state"),
+            "flexcrank_msgs",
+            "MechanismState",
+        )
+        .expect("topic");
+        let cmd = nd
+            .create_publisher::<Float64>(&tc, None)
+            .expect("publisher");
+        let ms = nd
+            .create_subscription::<MechanismState>(&tm, None)
+            .expect("subscription");
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        started.push(rx);
+        let states = Arc::clone(&states);
+        tasks.push(tokio::spawn(async move {
+            let s = ms.async_stream();
+            futures::pin_mut!(s);
+            let mut tx = Some(tx);
+            let mut seq = 0u64;
+            while let Some(Ok((_, _))) = s.next().await {
+                if let Some(t) = tx.take() {
+                    let _ = t.send(());
+                }
+                states.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                seq += 1;
+                // Alternating signs: the crank stays near rest, inside
+                // hil.yaml's limits however long the run.
+                let sign = if seq.is_multiple_of(2) { 1.0 } else { -1.0 };
+                let _ = cmd.async_publish(Float64 { data: 0.2 * sign }).await;
+            }
+        }));
+        nodes.push(nd);
+    }
+    let spinners: Vec<_> = nodes
+        .iter_mut()
+        .map(|nd| {
+            let sp = nd.spinner().expect("a spinner");
+            tokio::spawn(async move {
+                let _ = sp.spin().await;
+            })
+        })
+        .collect();
+    // Every rig answering: its first state arrived.
+    for (k, rx) in started.into_iter().enumerate() {
+        if tokio::time::timeout(Duration::from_secs(30), rx)
+            .await
+            .is_err()
+        {
+            for c in &mut children {
+                let _ = c.kill();
+            }
+            panic!("rig {k}: no state within 30 s (its log: capacity-rig{k}.log in the temp dir)");
+        }
+    }
+    let seen: Arc<Mutex<BTreeMap<String, Seen>>> = Arc::default();
+    let warm = Instant::now() + Duration::from_secs(2);
+    let collector = {
+        let seen = Arc::clone(&seen);
+        tokio::spawn(async move {
+            let s = diag.async_stream();
+            futures::pin_mut!(s);
+            while let Some(Ok((d, _))) = s.next().await {
+                if Instant::now() < warm {
+                    continue;
+                }
+                let Some(st) = d.status.first() else { continue };
+                let mut map = seen.lock().expect("lock");
+                let e = map.entry(st.hardware_id.clone()).or_insert(Seen {
+                    rate_min: f64::INFINITY,
+                    rtf_min: f64::INFINITY,
+                    ..Seen::default()
+                });
+                e.p99_us.push(diag_number(&d, "tick_lateness_p99_us"));
+                let o = diag_number(&d, "overruns");
+                if e.p99_us.len() == 1 {
+                    e.overruns.0 = o;
+                }
+                e.overruns.1 = o;
+                e.rate_min = e.rate_min.min(diag_number(&d, "tick_rate_hz"));
+                e.rtf_min = e.rtf_min.min(diag_number(&d, "real_time_factor"));
+            }
+        })
+    };
+    let s0 = states.load(std::sync::atomic::Ordering::Relaxed);
+    tokio::time::sleep(Duration::from_secs_f64(2.0 + seconds)).await;
+    let s1 = states.load(std::sync::atomic::Ordering::Relaxed);
+    collector.abort();
+    for t in tasks.iter().chain(&spinners) {
+        t.abort();
+    }
+    for c in &mut children {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
+    }
+    for c in &mut children {
+        let _ = c.wait();
+    }
+    let map = seen.lock().expect("lock").clone();
+    assert_eq!(
+        map.len(),
+        n,
+        "reports from {} nodes of {n}: {:?}",
+        map.len(),
+        map.keys()
+    );
+    let worst = |f: &dyn Fn(&Seen) -> f64| map.values().map(f).fold(f64::NEG_INFINITY, f64::max);
+    Run {
+        // Each node's median report p99, then the worst node.
+        lateness_p99_worst: worst(&|s| {
+            let mut v = s.p99_us.clone();
+            v.sort_by(f64::total_cmp);
+            flexcrank::stats::percentile(&v, 50.0)
+        }),
+        overruns: map.values().map(|s| s.overruns.1 - s.overruns.0).sum(),
+        rate_min: map
+            .values()
+            .map(|s| s.rate_min)
+            .fold(f64::INFINITY, f64::min),
+        rtf_min: map
+            .values()
+            .map(|s| s.rtf_min)
+            .fold(f64::INFINITY, f64::min),
+        states: s1 - s0,
+        reports: map.values().map(|s| s.p99_us.len()).sum(),
+    }
+}
+
+fn bare(seconds: f64) -> (f64, usize) {
+    let h = std::thread::spawn(move || {
+        pin_to(&[PLANT_CPU]).expect("pin the bare loop");
+        let (mut late, _) = measure_wakeups((seconds * 1000.0) as u64, Duration::from_millis(1));
+        let beyond = late.iter().filter(|&&us| us > 1000.0).count();
+        late.sort_by(f64::total_cmp);
+        (flexcrank::stats::percentile(&late, 99.0), beyond)
+    });
+    h.join().expect("the bare loop")
+}
+
+fn main() {
+    if std::env::var("ISOLATED_NET").is_err() && std::env::var("FLEXCRANK_TEST_ISOLATED").is_err() {
+        eprintln!("capacity: run inside a loopback-only namespace: ../shared/tools/isolated-net target/release/examples/capacity");
+        std::process::exit(2);
+    }
+    let mut args = std::env::args().skip(1);
+    let seconds: f64 = args.next().map_or(15.0, |a| a.parse().expect("SECONDS"));
+    let mut ns: Vec<usize> = args.map(|a| a.parse().expect("N")).collect();
+    if ns.is_empty() {
+        ns = vec![1, 2, 4, 6, 8];
+    }
+    // BENCH_CPU_LATENCY=US: a PM QoS request held across the floor and
+    // every run, as node_bench does (docs/realtime.md).
+    let _latency = std::env::var("BENCH_CPU_LATENCY").ok().map(|v| {
+        let us: i32 = v.parse().expect("BENCH_CPU_LATENCY: a latency in µs");
+        let held = hold_cpu_latency(us).expect("hold the CPU latency request");
+        println!("CPU wake-up latency request: {us} µs held on {LATENCY_DEVICE} for the whole run");
+        held
+    });
+    let (bare_p99, bare_late) = bare(seconds);
+    println!(
+        "the bare loop on CPU {PLANT_CPU}, {seconds} s: lateness p99 {bare_p99:.1} µs, {bare_late} wake-ups over one period late"
+    );
+    // Threads inherit their creator's CPUs: pinned before the runtime and
+    // DDS start, every controller thread runs on the other CPU.
+    pin_to(&[CONTROLLER_CPU]).expect("pin the controllers");
+    let rt = tokio::runtime::Runtime::new().expect("a tokio runtime");
+    let mut fits = 0;
+    for &n in &ns {
+        let r = rt.block_on(run(n, seconds));
+        let ok = r.lateness_p99_worst <= 1.1 * bare_p99.max(1.0) && r.overruns <= bare_late as f64;
+        println!(
+            "N = {n}: worst node's lateness p99 {:.1} µs ({:.2}× the bare loop's), overruns {} (bare loop {bare_late}), tick rate ≥ {:.1} Hz, real-time factor ≥ {:.4}, {} states to the controllers ({:.0}/s per rig), {} reports: {}",
+            r.lateness_p99_worst,
+            r.lateness_p99_worst / bare_p99.max(1.0),
+            r.overruns,
+            r.rate_min,
+            r.rtf_min,
+            r.states,
+            r.states as f64 / (seconds + 2.0) / n as f64,
+            r.reports,
+            if ok { "fits" } else { "does not fit" }
+        );
+        if ok && n > fits {
+            fits = n;
+        }
+    }
+    println!("1-kHz hil.yaml plants that fit on one CPU: {fits} (of N tried: {ns:?})");
+}
