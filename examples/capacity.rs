@@ -18,6 +18,8 @@
 //! late (beyond one period) over as long a run. Prints a line per N and
 //! the largest N that fits.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
@@ -34,14 +36,6 @@ const DOMAIN: u16 = 91;
 const PLANT_CPU: usize = 0;
 const CONTROLLER_CPU: usize = 1;
 
-fn node_exe() -> std::path::PathBuf {
-    let me = std::env::current_exe().expect("own path");
-    me.parent()
-        .and_then(|p| p.parent())
-        .expect("target/release")
-        .join("flexcrank")
-}
-
 fn start(k: usize) -> Child {
     let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/config/hil.yaml");
     // taskset: this process's threads are pinned to the controllers' CPU,
@@ -49,7 +43,7 @@ fn start(k: usize) -> Child {
     // pins each of its threads as the config says.
     Command::new("taskset")
         .args(["-c", &PLANT_CPU.to_string()])
-        .arg(node_exe())
+        .arg(common::flexcrank_exe())
         .args(["node", "--config", cfg, "--ros-args", "-r"])
         .arg(format!("__ns:=/rig{k}"))
         .args(["-p", &format!("node.cpu_affinity:=[{PLANT_CPU}]")])

@@ -37,6 +37,8 @@
 //! the same request, so that their ratio compares like with like. The
 //! request is system-wide; the node itself is started without one.
 
+mod common;
+
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -46,14 +48,6 @@ use flexcrank::ros::pacer::{hold_cpu_latency, measure_wakeups, pin_to, LATENCY_D
 use flexcrank::ros::params::Params;
 use flexcrank::ros::topics::reliable;
 use futures::{SinkExt, StreamExt};
-
-fn node_exe() -> std::path::PathBuf {
-    let me = std::env::current_exe().expect("own path");
-    me.parent()
-        .and_then(|p| p.parent())
-        .expect("target/release")
-        .join("flexcrank")
-}
 
 fn start(domain: u16, extra: &[&str], foxglove: bool) -> Child {
     let cfg = CONFIG;
@@ -88,10 +82,10 @@ fn start(domain: u16, extra: &[&str], foxglove: bool) -> Child {
     let mut cmd = match std::env::var("BENCH_NODE_CPUS") {
         Ok(cpus) => {
             let mut c = Command::new("taskset");
-            c.args(["-c", &cpus]).arg(node_exe());
+            c.args(["-c", &cpus]).arg(common::flexcrank_exe());
             c
         }
-        Err(_) => Command::new(node_exe()),
+        Err(_) => Command::new(common::flexcrank_exe()),
     };
     cmd.args(&args)
         .args(extra)

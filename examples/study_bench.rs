@@ -16,7 +16,9 @@
 //!
 //! Prints one line per figure; the README's table is made from them.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
@@ -25,14 +27,6 @@ use flexcrank::study::paper::paper_rod_spec;
 use flexcrank::study::shard::{Header, RunInfo, ShardSpec, FORMAT};
 use flexcrank::study::tolerance::{draw_tube, Distribution, SampleRow, COLUMNS};
 use sha2::{Digest, Sha256};
-
-fn exe() -> PathBuf {
-    let me = std::env::current_exe().expect("own path");
-    me.parent()
-        .and_then(|p| p.parent())
-        .expect("target/release")
-        .join("flexcrank")
-}
 
 fn hex(d: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
@@ -113,7 +107,7 @@ fn measured(args: &[&std::ffi::OsStr]) -> (f64, f64, f64) {
     let t = Instant::now();
     // Reaped by wait4 below, which std's Child cannot do (it has no rusage).
     #[allow(clippy::zombie_processes)]
-    let child = Command::new(exe())
+    let child = Command::new(common::flexcrank_exe())
         .args(args)
         .stdout(std::process::Stdio::null())
         .spawn()

@@ -27,6 +27,8 @@
 //!   formulation), and the headline: at an equal error of 0.5 % rms, the
 //!   time of flexcrank's cheapest run that meets it over Exudyn's.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -42,14 +44,6 @@ const GOAL_RMS: f64 = 0.5;
 
 fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn exe() -> PathBuf {
-    let me = std::env::current_exe().expect("own path");
-    me.parent()
-        .and_then(|p| p.parent())
-        .expect("target/release")
-        .join("flexcrank")
 }
 
 fn python() -> String {
@@ -237,7 +231,7 @@ fn main() {
             cases.push(Case {
                 code,
                 h,
-                program: exe().display().to_string(),
+                program: common::flexcrank_exe().display().to_string(),
                 args: vec![
                     "simulate".into(),
                     "--config".into(),
