@@ -10,7 +10,7 @@
 //! - narrow: 5 % loss, the bucket at 12 Mbit/s (1.11 times), the state
 //!   readers best effort (ROS's sensor-data profile). Reliable readers
 //!   need 1.5 times the loop's traffic: at 1.11 times, RustDDS's repairs
-//!   without NACK suppression collapsed 2 runs of 4 (README, Reliability;
+//!   without NACK suppression collapsed 3 runs of 6 (README, Reliability;
 //!   docs/ros.md, Known limits), so that pairing is not in the suite.
 //!
 //! What must hold under the loss (the tick rate is reported, not
