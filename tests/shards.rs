@@ -484,3 +484,86 @@ fn the_peak_spread_follows_the_iso_286_bands() {
         );
     }
 }
+
+/// An unsampled sweep point is the run of a config edited by hand: for
+/// `slider.mass` = 0.35 kg, the peak |mid_defl| over every step and the
+/// crank speed at the end are what `simulate` writes for the preset with
+/// that mass typed into the file (a row every step), bit for bit, and
+/// f₁ is what `modes` prints for it (to its 3 decimals).
+#[test]
+fn a_sweep_point_is_the_run_of_its_edited_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = config();
+    let out = dir.path().join("mass");
+    ok(
+        &[
+            "sweep",
+            "--config",
+            &c,
+            "--set",
+            "slider.mass=0.2:0.35:2",
+            "--duration",
+            "0.05",
+            "--out",
+            s(&out),
+        ],
+        &[],
+    );
+    let text = std::fs::read_to_string(&c).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("mass:") && l.contains("slider"))
+        .or_else(|| {
+            // The slider's mass is the `mass:` key under `slider:`.
+            let at = text.find("slider:")?;
+            text[at..]
+                .lines()
+                .find(|l| l.trim_start().starts_with("mass:"))
+        })
+        .expect("the preset's slider mass");
+    let edited = text.replacen(line, &line.replacen(line.trim_start(), "mass: 0.35", 1), 1);
+    assert_ne!(edited, text);
+    let cfg = dir.path().join("heavier.yaml");
+    std::fs::write(&cfg, edited).unwrap();
+    let csv = dir.path().join("run.csv");
+    ok(
+        &[
+            "simulate",
+            "--config",
+            s(&cfg),
+            "--duration",
+            "0.05",
+            "--sample-interval",
+            "1e-5",
+            "--output",
+            s(&csv),
+        ],
+        &[],
+    );
+    let defl = common::csv_column(&csv, "mid_defl");
+    let omega = common::csv_column(&csv, "omega");
+    let peak = defl.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+    let points = std::fs::read_to_string(out.join("points.csv")).unwrap();
+    let row: Vec<&str> = points.lines().nth(2).unwrap().split(',').collect();
+    assert_eq!(row[0], "0.35", "{points}");
+    assert_eq!(
+        row[1].parse::<f64>().unwrap().to_bits(),
+        peak.to_bits(),
+        "{points}"
+    );
+    assert_eq!(
+        row[3].parse::<f64>().unwrap().to_bits(),
+        omega.last().unwrap().to_bits(),
+        "{points}"
+    );
+    let modes = ok(&["modes", "--config", s(&cfg), "--count", "1"], &[]);
+    let f1: f64 = String::from_utf8_lossy(&modes.stdout)
+        .lines()
+        .find_map(|l| {
+            let v: Vec<&str> = l.split_whitespace().collect();
+            (v.first() == Some(&"1")).then(|| v[1].parse().unwrap())
+        })
+        .expect("mode 1");
+    let swept: f64 = row[2].parse().unwrap();
+    assert!((swept - f1).abs() <= 5e-4, "f1 {swept} against modes' {f1}");
+}
