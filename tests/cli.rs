@@ -62,13 +62,7 @@ fn simulate_warns_of_a_step_that_under_resolves_the_first_mode() {
     std::fs::write(&cfg, text.replacen("dt: 1.0e-5", "dt: 5.0e-4", 1)).unwrap();
     let modes = flexcrank(&["modes", "--config", cfg.to_str().unwrap(), "--count", "1"]);
     assert!(modes.status.success(), "{}", stderr(&modes));
-    let f1: f64 = String::from_utf8_lossy(&modes.stdout)
-        .lines()
-        .find_map(|l| {
-            let v: Vec<&str> = l.split_whitespace().collect();
-            (v.first() == Some(&"1")).then(|| v[1].parse().unwrap())
-        })
-        .expect("mode 1");
+    let f1 = common::first_mode_hz(&modes.stdout);
     let out = dir.path().join("coarse.csv");
     let o = flexcrank(&[
         "simulate",

@@ -557,13 +557,57 @@ fn a_sweep_point_is_the_run_of_its_edited_config() {
         "{points}"
     );
     let modes = ok(&["modes", "--config", s(&cfg), "--count", "1"], &[]);
-    let f1: f64 = String::from_utf8_lossy(&modes.stdout)
-        .lines()
-        .find_map(|l| {
-            let v: Vec<&str> = l.split_whitespace().collect();
-            (v.first() == Some(&"1")).then(|| v[1].parse().unwrap())
-        })
-        .expect("mode 1");
+    let f1 = common::first_mode_hz(&modes.stdout);
     let swept: f64 = row[2].parse().unwrap();
     assert!((swept - f1).abs() <= 5e-4, "f1 {swept} against modes' {f1}");
+}
+
+/// A study whose header contradicts its own size is refused before a row
+/// is read: a tolerance study's samples against the headers' n, a sweep's
+/// grid with an axis of no values (every shard edited alike, so that they
+/// still agree with each other).
+#[test]
+fn a_header_that_contradicts_its_study_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("shards-2");
+    sharded_tolerance(dir.path(), 2, &[]);
+    let edit = |base: &Path, f: &dyn Fn(&mut serde_json::Value)| {
+        for k in 0..2 {
+            let p = base.join(format!("shard-{k}/shard.json"));
+            let mut h: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+            f(&mut h);
+            std::fs::write(&p, serde_json::to_string(&h).unwrap()).unwrap();
+        }
+    };
+    edit(&base, &|h| h["study"]["samples"] = serde_json::json!(5));
+    refused(
+        &[
+            "tolerance",
+            "merge",
+            s(&base),
+            "--out",
+            s(&dir.path().join("m")),
+        ],
+        &[],
+        &["has 5 samples but their headers 23"],
+    );
+    let c = config();
+    let sw = dir.path().join("sweep");
+    for k in 0..2 {
+        let spec = format!("{k}/2");
+        let out = sw.join(format!("shard-{k}"));
+        let mut a = vec!["sweep", "--config", &c, "--shard", &spec];
+        a.extend(SWEEP);
+        a.extend(["--out", s(&out)]);
+        ok(&a, &[]);
+    }
+    edit(&sw, &|h| {
+        h["study"]["axes"][1]["values"] = serde_json::json!([])
+    });
+    refused(
+        &["sweep", "merge", s(&sw), "--out", s(&dir.path().join("n"))],
+        &[],
+        &["do not make the 24 runs their headers count"],
+    );
 }

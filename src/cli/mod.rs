@@ -158,11 +158,17 @@ fn exit_code(e: &anyhow::Error) -> u8 {
 
 /// Reads and checks a parameter file for the node `flexcrank`.
 pub fn load_params(path: &Path) -> anyhow::Result<Params> {
+    Ok(read_config(path)?.1)
+}
+
+/// The config file's text and its checked parameters, read once.
+pub fn read_config(path: &Path) -> anyhow::Result<(String, Params)> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         anyhow::Error::new(e).context(BadInput(format!("cannot read config {}", path.display())))
     })?;
-    Params::from_yaml(&text, "flexcrank")
-        .map_err(|e| anyhow::Error::new(e).context(format!("in {}", path.display())))
+    let params = Params::from_yaml(&text, "flexcrank")
+        .map_err(|e| anyhow::Error::new(e).context(format!("in {}", path.display())))?;
+    Ok((text, params))
 }
 
 /// How many solver steps make `seconds` (> 0 unless `zero_ok`), when it is

@@ -4,15 +4,14 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::str::FromStr;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use anyhow::Context;
 use flexcrank::study::stability::{floquet, Floquet};
 use flexcrank::ModelConfig;
 
-use super::output::{write_atomic, Progress};
+use super::output::write_atomic;
 use super::plot::{save, Figure, StabilityFigure};
+use super::study::run_parallel;
 use super::{load_params, BadInput};
 
 /// Where the connecting rod goes unstable: for each constant crank speed
@@ -124,36 +123,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let cells: Vec<(usize, usize)> = (0..masses.len())
         .flat_map(|i| (0..speeds.len()).map(move |j| (i, j)))
         .collect();
-    let results: Vec<Mutex<Option<anyhow::Result<Floquet>>>> =
-        cells.iter().map(|_| Mutex::new(None)).collect();
-    let (next, done) = (AtomicUsize::new(0), AtomicUsize::new(0));
-    let bar = Progress::new(cells.len() as u64);
-    let workers = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(cells.len());
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::SeqCst);
-                let Some(&(i, j)) = cells.get(k) else { break };
-                let r = floquet(&configs[i], speeds[j]).map_err(anyhow::Error::from);
-                if let Ok(mut slot) = results[k].lock() {
-                    *slot = Some(r);
-                }
-                bar.set(done.fetch_add(1, Ordering::SeqCst) as u64 + 1);
-            });
-        }
-    });
-    bar.finish();
+    let (results, _) = run_parallel(0..cells.len() as u64, "cell", |k| {
+        let (i, j) = cells[k as usize];
+        floquet(&configs[i], speeds[j])
+            .map_err(anyhow::Error::from)
+            .with_context(|| format!("slider mass {} kg", masses[i]))
+    })?;
     let mut grid = vec![Vec::with_capacity(speeds.len()); masses.len()];
-    for (k, slot) in results.into_iter().enumerate() {
-        let (i, j) = cells[k];
-        let r = slot
-            .into_inner()
-            .map_err(|_| anyhow::anyhow!("speed {}: worker panicked", speeds[j]))?
-            .ok_or_else(|| anyhow::anyhow!("speed {}: not computed", speeds[j]))?
-            .with_context(|| format!("slider mass {} kg", masses[i]))?;
-        grid[i].push(r);
+    for (k, r) in results.into_iter().enumerate() {
+        grid[cells[k].0].push(r);
     }
 
     let mut csv = String::from(

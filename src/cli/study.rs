@@ -236,10 +236,13 @@ fn host() -> String {
 }
 
 /// Runs `each` for every index of `indices` on every core, in parallel,
-/// and returns the results in index order, with where and how long it ran.
-/// The first failure (in index order) is returned, naming its index.
+/// with a progress bar, and returns the results in index order, with where
+/// and how long it ran. The first failure (in index order) is returned as
+/// `each` made it (it says which item failed); a worker that panicked is
+/// named as the `noun` and index it was running.
 pub fn run_parallel<T: Send>(
     indices: std::ops::Range<u64>,
+    noun: &str,
     each: impl Fn(u64) -> anyhow::Result<T> + Sync,
 ) -> anyhow::Result<(Vec<T>, RunInfo)> {
     let (start, cpu0) = (Instant::now(), cpu_seconds());
@@ -272,9 +275,9 @@ pub fn run_parallel<T: Send>(
         let index = indices.start + i as u64;
         let r = slot
             .into_inner()
-            .map_err(|_| anyhow::anyhow!("sample {index}: worker panicked"))?
-            .with_context(|| format!("sample {index} did not run"))?;
-        out.push(r.with_context(|| format!("sample {index}"))?);
+            .map_err(|_| anyhow::anyhow!("{noun} {index}: worker panicked"))?
+            .with_context(|| format!("{noun} {index} did not run"))?;
+        out.push(r?);
     }
     let run = RunInfo {
         host: host(),
@@ -455,6 +458,15 @@ pub fn open_shards(dirs: &[PathBuf]) -> anyhow::Result<Shards> {
 }
 
 impl Shards {
+    /// The bytes of every shard's rows file, as they are on disk.
+    pub fn rows_bytes(&self) -> u64 {
+        self.list
+            .iter()
+            .filter_map(|(dir, _)| std::fs::metadata(dir.join(ROWS)).ok())
+            .map(|m| m.len())
+            .sum()
+    }
+
     /// Streams every shard's rows in order to `row` (with its index and
     /// the line), after checking each rows file's column line against
     /// `columns`, and, once it is read, its length and SHA-256 against its

@@ -133,8 +133,24 @@ struct Study {
 }
 
 impl Study {
+    /// Grid points: the product of the axes' lengths (checked by
+    /// [`Study::runs`] before any use).
     fn points(&self) -> u64 {
         self.axes.iter().map(|a| a.values.len() as u64).product()
+    }
+
+    /// Runs in the study (points × samples per point), or `None` for an
+    /// axis without values or more runs than a u64 counts: what a study
+    /// read from a shard's header must pass before its grid is walked.
+    fn runs(&self) -> Option<u64> {
+        self.axes
+            .iter()
+            .try_fold(1u64, |n, a| match a.values.len() {
+                0 => None,
+                k => n.checked_mul(k as u64),
+            })?
+            .checked_mul(self.per_point())
+            .filter(|_| self.per_point() > 0 && !self.axes.is_empty())
     }
 
     fn per_point(&self) -> u64 {
@@ -429,15 +445,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let Some(config_path) = a.config.clone() else {
         return Err(BadInput("--config is required".into()).into());
     };
-    let bytes = std::fs::read(&config_path).map_err(|e| {
-        anyhow::Error::new(e).context(BadInput(format!(
-            "cannot read config {}",
-            config_path.display()
-        )))
-    })?;
-    let text = String::from_utf8(bytes.clone())
-        .map_err(|_| BadInput(format!("config {} is not UTF-8", config_path.display())))?;
-    let base = super::load_params(&config_path)?;
+    let (text, base) = super::read_config(&config_path)?;
     let declared = base.declared();
     let axes = a
         .sets
@@ -470,14 +478,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let study = Study {
         command: "sweep".into(),
         config: config_path.display().to_string(),
-        config_sha256: sha256_hex(&bytes),
+        config_sha256: sha256_hex(text.as_bytes()),
         axes,
         samples: a.samples,
         draws: Draws::from(&a.draw),
     };
     let n = study
-        .points()
-        .checked_mul(study.per_point())
+        .runs()
         .ok_or_else(|| BadInput("the grid times --samples is too many runs".into()))?;
     let shard = a.shard.resolve()?;
     let models = grid_models(&study, &text)?;
@@ -489,9 +496,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Some(s) => s.range(n).map_err(|e| BadInput(format!("--shard: {e}")))?,
         None => 0..n,
     };
-    let (rows, run) = run_parallel(range.clone(), |i| {
+    let (rows, run) = run_parallel(range.clone(), "run", |i| {
         let p = i / study.per_point();
         one(&study, &models[p as usize], steps[p as usize], i)
+            .with_context(|| format!("sample {i}"))
     })?;
     match shard {
         Some(s) => {
@@ -558,6 +566,14 @@ fn one(study: &Study, model: &ModelConfig, steps: u64, index: u64) -> anyhow::Re
 
 fn merge(m: MergeArgs) -> anyhow::Result<()> {
     let (shards, study): (_, Study) = open_study(&m.shards, "sweep")?;
+    if study.runs() != Some(shards.header.n) {
+        return Err(BadInput(format!(
+            "cannot merge: the shards' grid ({} axes) and samples do not make the {} runs their headers count",
+            study.axes.len(),
+            shards.header.n
+        ))
+        .into());
+    }
     let mut out = Outputs::create(&m.out, &study)?;
     shards.each_row(&study.columns(), |index, line| {
         out.push(&Row::parse(line, index, &study)?)
@@ -635,11 +651,8 @@ impl Outputs {
             points,
             ..
         } = self;
-        anyhow::ensure!(
-            next == study.points() * study.per_point(),
-            "{next} runs of {}",
-            study.points() * study.per_point()
-        );
+        let runs = study.runs().unwrap_or(0);
+        anyhow::ensure!(next == runs, "{next} runs of {runs}");
         csv.commit()?;
         let sampled = study.samples.is_some();
         let mut head: Vec<String> = study.axes.iter().map(|a| a.key.clone()).collect();

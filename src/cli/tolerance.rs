@@ -19,7 +19,7 @@ use super::study::{
     Streamed,
 };
 use super::table::Table;
-use super::{load_params, steps_for, BadInput};
+use super::{read_config, steps_for, BadInput};
 
 /// Across the whole tolerance band of the connecting rod (a tube), which
 /// deviation matters and how much: draws the tube's outer and inner
@@ -85,18 +85,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         return Err(BadInput("--samples must be at least 1".into()).into());
     }
     let shard = a.shard.resolve()?;
-    let config_bytes = std::fs::read(&config_path).map_err(|e| {
-        anyhow::Error::new(e).context(BadInput(format!(
-            "cannot read config {}",
-            config_path.display()
-        )))
-    })?;
-    let config = load_params(&config_path)?.model;
+    let (config_text, params) = read_config(&config_path)?;
+    let config = params.model;
     let steps = steps_for(a.draw.duration, config.dt, "--duration", false)?;
     let study = Study {
         command: "tolerance".into(),
         config: config_path.display().to_string(),
-        config_sha256: sha256_hex(&config_bytes),
+        config_sha256: sha256_hex(config_text.as_bytes()),
         samples,
         draws: Draws::from(&a.draw),
     };
@@ -109,9 +104,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None => 0..samples,
     };
     let (seed, dist) = (a.draw.seed, a.draw.distribution.distribution());
-    let (rows, run) = run_parallel(range.clone(), |i| {
-        let d = draw_tube(&spec, seed, i, dist)?;
-        sample(&config, i, &d, steps).with_context(|| format!("{d:?}"))
+    let (rows, run) = run_parallel(range.clone(), "sample", |i| {
+        let d = draw_tube(&spec, seed, i, dist).with_context(|| format!("sample {i}"))?;
+        sample(&config, i, &d, steps)
+            .with_context(|| format!("{d:?}"))
+            .with_context(|| format!("sample {i}"))
     })?;
     match shard {
         Some(s) => {
@@ -134,7 +131,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             Ok(())
         }
         None => {
-            let mut out = Outputs::create(&a.out, samples)?;
+            let mut out = Outputs::create(&a.out, samples, rows.len() as u64)?;
             for r in &rows {
                 out.push(r)?;
             }
@@ -145,12 +142,26 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
 fn merge(m: MergeArgs) -> anyhow::Result<()> {
     let (shards, study): (_, Study) = open_study(&m.shards, "tolerance")?;
-    let mut out = Outputs::create(&m.out, shards.header.n)?;
+    if study.samples != shards.header.n {
+        return Err(BadInput(format!(
+            "cannot merge: the shards' study has {} samples but their headers {}",
+            study.samples, shards.header.n
+        ))
+        .into());
+    }
+    // Room for the samples the rows files can hold, not for what a header
+    // claims.
+    let cap = shards.header.n.min(shards.rows_bytes() / MIN_ROW_BYTES);
+    let mut out = Outputs::create(&m.out, shards.header.n, cap)?;
     shards.each_row(COLUMNS, |index, line| {
         out.push(&SampleRow::parse(line, index)?)
     })?;
     out.finish(&study)
 }
+
+/// The shortest row of samples.csv: nine one-character columns, eight
+/// commas and the newline.
+const MIN_ROW_BYTES: u64 = 18;
 
 /// The outputs of a whole study, fed its rows in index order: samples.csv
 /// streams to disk, the two quantities are kept for the percentiles and
@@ -167,12 +178,13 @@ struct Outputs {
 }
 
 impl Outputs {
-    fn create(dir: &Path, n: u64) -> anyhow::Result<Self> {
+    /// The outputs of `n` samples in `dir`, with room kept for `cap`.
+    fn create(dir: &Path, n: u64, cap: u64) -> anyhow::Result<Self> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create output directory {}", dir.display()))?;
         let mut csv = Streamed::create(&dir.join("samples.csv"))?;
         csv.line(COLUMNS)?;
-        let cap = usize::try_from(n).unwrap_or(usize::MAX).min(1 << 24);
+        let cap = usize::try_from(cap).unwrap_or(usize::MAX);
         Ok(Outputs {
             dir: dir.to_path_buf(),
             csv,

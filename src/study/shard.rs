@@ -81,6 +81,9 @@ pub enum ShardError {
     /// No shard given.
     #[error("no shards to merge")]
     Empty,
+    /// Shards given, none readable: their number of shards is unknown.
+    #[error("no shard header could be read ({0}); rerun the whole array")]
+    NoneReadable(String),
 }
 
 fn list(v: &[u64]) -> String {
@@ -275,15 +278,13 @@ pub fn check(shards: &[(String, Result<Header, String>)]) -> Result<Vec<usize>, 
         .find_map(|(_, h)| h.as_ref().ok())
         .ok_or_else(|| match shards.first() {
             None => ShardError::Empty,
-            Some(_) => ShardError::Missing {
-                missing: Vec::new(),
-                shards: 0,
-                unreadable: shards
+            Some(_) => ShardError::NoneReadable(
+                shards
                     .iter()
                     .map(|(d, h)| format!("{d}: {}", h.as_ref().err().map_or("", |s| s)))
                     .collect::<Vec<_>>()
                     .join("; "),
-            },
+            ),
         })?;
     let mut by_number: BTreeMap<u64, usize> = BTreeMap::new();
     let mut unreadable = Vec::new();
@@ -500,5 +501,12 @@ mod tests {
             .to_string()
             .contains("shard format"));
         assert_eq!(check(&[]).unwrap_err(), ShardError::Empty);
+        let e = check(&[("shard-0".into(), Err("no shard.json".into()))])
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "no shard header could be read (shard-0: no shard.json); rerun the whole array"
+        );
     }
 }

@@ -257,6 +257,17 @@ pub fn same_files(a: &Path, b: &Path) {
     }
 }
 
+/// The first mode's frequency, Hz, from what `flexcrank modes` printed.
+pub fn first_mode_hz(modes_stdout: &[u8]) -> f64 {
+    String::from_utf8_lossy(modes_stdout)
+        .lines()
+        .find_map(|l| {
+            let v: Vec<&str> = l.split_whitespace().collect();
+            (v.first() == Some(&"1")).then(|| v[1].parse().unwrap())
+        })
+        .expect("mode 1 in the modes table")
+}
+
 /// Runs the flexcrank binary to completion.
 pub fn flexcrank(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_flexcrank"))
