@@ -468,9 +468,10 @@ fn exit_codes_follow_the_kind_of_error() {
 /// bit. tests/run builds the suite in the `ci` profile (the release code
 /// without link-time optimisation); the CSVs of tests/data/release-*.csv
 /// were written by the release binary (`cargo build --release`, LTO,
-/// codegen-units 1) of 8b68537 with `simulate --duration 0.2
+/// codegen-units 1) with `simulate --duration 0.2
 /// --sample-interval 0.005`, on the paper's KED preset and the refined
-/// coupled mechanism. rustc neither reassociates nor contracts
+/// coupled mechanism (the KED file at 8b68537, the coupled one anew with
+/// the membrane strain's quartic term). rustc neither reassociates nor contracts
 /// floating-point operations, whatever it inlines, so every number must
 /// be the same; a change that moves the results on purpose writes these
 /// files anew with the release binary.
@@ -619,7 +620,14 @@ fn the_yield_trip_comes_at_the_strain_computed_by_hand() {
     let element = |(p1, v1, t1): (f64, f64, f64), (p2, v2, t2): (f64, f64, f64), h: f64, d: f64| {
         let k0 = (-6.0 * v1 - 4.0 * h * t1 + 6.0 * v2 - 2.0 * h * t2) / (h * h);
         let k1 = (6.0 * v1 + 2.0 * h * t1 - 6.0 * v2 + 4.0 * h * t2) / (h * h);
-        ((p2 - p1) / h).abs() + k0.abs().max(k1.abs()) * d / 2.0
+        // ∫v′² over the cubic Hermite element in closed form: the
+        // textbook geometric stiffness matrix (1/30h)[36, 3h, −36, 3h;
+        // 3h, 4h², −3h, −h²; …] as a quadratic form.
+        let (dv, ta, tb) = (v2 - v1, h * t1, h * t2);
+        let slope2 = (36.0 * dv * dv - 6.0 * dv * (ta + tb) + 4.0 * (ta * ta + tb * tb)
+            - 2.0 * ta * tb)
+            / (30.0 * h);
+        ((p2 - p1 + 0.5 * slope2) / h).abs() + k0.abs().max(k1.abs()) * d / 2.0
     };
     let strain: Vec<f64> = (0..phi.len())
         .map(|k| {
@@ -696,7 +704,7 @@ fn stability_writes_the_map_and_names_the_unstable_speeds() {
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(preset("hil.yaml"))
         .unwrap()
-        .replacen("mass: 0.2 ", "mass: 1.8 ", 1);
+        .replacen("mass: 0.2 ", "mass: 1.2 ", 1);
     let cfg = dir.path().join("heavy.yaml");
     std::fs::write(&cfg, text).unwrap();
     let cfg_s = cfg.display().to_string();
@@ -707,14 +715,14 @@ fn stability_writes_the_map_and_names_the_unstable_speeds() {
         "--config",
         &cfg_s,
         "--speed",
-        "220:240:3",
+        "270:280:3",
         "--out",
         &out_s,
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
-        stdout.contains("unstable from 240 to 240 rad/s"),
+        stdout.contains("unstable from 280 to 280 rad/s"),
         "{stdout}"
     );
     let csv = std::fs::read_to_string(out.join("stability.csv")).unwrap();
@@ -727,7 +735,7 @@ fn stability_writes_the_map_and_names_the_unstable_speeds() {
     let verdicts: Vec<&str> = rows.iter().map(|r| *r.last().unwrap()).collect();
     assert_eq!(verdicts, ["false", "false", "true"], "{csv}");
     for r in &rows {
-        assert_eq!(r[1], "1.8");
+        assert_eq!(r[1], "1.2");
         let mu: f64 = r[2].parse().unwrap();
         assert!(mu > 0.0 && mu.is_finite(), "{r:?}");
     }

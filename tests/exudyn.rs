@@ -123,17 +123,17 @@ fn coupled_is_closer_to_exudyn_than_ked() {
 ///
 /// The rod starts to whip past 200 rad/s, near the crank speed where
 /// twelve revolutions fit in two periods of its first mode (2·1495/12 ≈
-/// 250 rad/s), and both codes, each converged in step and mesh (measured:
-/// halving Δt or doubling the elements moves neither by more than 2 % of
-/// the peak deflection), then part in the whip's phase: the agreement
-/// holds in the deflection up to ~0.9 mm and in the crank speed a while
-/// longer. Measured: up to 0.18 s (0.9 mm) the deflection within 2.4 %
-/// of its peak and ω within 0.05 %; up to 0.25 s ω within 1.3 %; up to
-/// the bound ω within 5.8 %, where it swings by ±50 rad/s within 5 ms
-/// and a phase apart of a fraction of a millisecond is that much;
-/// flexcrank passes the bound at 0.2926 s, Exudyn at 0.308 s. The bounds
-/// leave room for Exudyn's tolerance: 3 % and 0.5 % to 0.18 s, 2 % in ω
-/// to 0.25 s, 10 % to the bound, and the two crossings within 30 ms.
+/// 250 rad/s), and its deflection grows from 1 mm to 4 mm in 0.1 s. The
+/// rod's axial force then carries its own membrane stretch: the
+/// coupled model's axial force EA (p′ + ½v′²), whose ½EAv′² reaches
+/// a²/(4r²) ≈ 18 % of the Euler load at a = 4 mm (r the tube's radius of
+/// gyration), follows the exact rod here. Measured: to 0.18 s ω within
+/// 0.013 % of its peak, mid_defl within 0.09 %; to the bound ω within
+/// 0.084 % and mid_defl within 0.79 %; flexcrank passes the bound at
+/// 0.3077 s, Exudyn at 0.308 s. The issue's criterion is 3 % in both to
+/// the bound; to 0.18 s the bounds are tighter (0.5 % in mid_defl,
+/// 0.1 % in ω, room for Exudyn's tolerance) and the crossings within
+/// 2 ms (the deflection grows by 0.1 mm a millisecond there).
 #[test]
 #[ignore = "needs Exudyn in the peers' venv that tests/run prepares (tests/setup-ros)"]
 fn a_saturated_run_follows_exudyn_to_the_small_strain_bound() {
@@ -220,17 +220,98 @@ fn a_saturated_run_follows_exudyn_to_the_small_strain_bound() {
     };
     let (w_early, d_early) = within(181);
     let (w_whip, _) = within(251);
-    let (w_all, _) = within(ours.len());
+    let (w_all, d_all) = within(ours.len());
     eprintln!(
         "constant 2 N·m against Exudyn: to 0.18 s ω {w_early:.2e}, mid_defl {d_early:.2e} of \
          the peak; to 0.25 s ω {w_whip:.2e}; to the bound (flexcrank {time} s, Exudyn \
-         {exudyn_crossing} s) ω {w_all:.2e}"
+         {exudyn_crossing} s) ω {w_all:.2e}, mid_defl {d_all:.2e}"
     );
-    assert!(d_early < 0.03 && w_early < 0.005, "{d_early} {w_early}");
-    assert!(w_whip < 0.02, "{w_whip}");
-    assert!(w_all < 0.1, "{w_all}");
+    assert!(d_early < 0.005 && w_early < 0.001, "{d_early} {w_early}");
+    assert!(w_whip < 0.03, "{w_whip}");
+    assert!(w_all < 0.03 && d_all < 0.03, "{w_all} {d_all}");
     assert!(
-        (time - exudyn_crossing).abs() < 0.03,
+        (time - exudyn_crossing).abs() < 0.002,
         "{time} {exudyn_crossing}"
     );
+}
+
+/// The stability map's narrow unstable band against Exudyn's exact rod,
+/// the crank's speed prescribed: the paper's mechanism with a 1.2-kg
+/// slider and an 8-element rod, whose map (`flexcrank stability`) is
+/// unstable at 280 rad/s (|μ| 1.16 measured) and stable at 270 and
+/// 285 rad/s (|μ| 0.97), where the periodic response peaks at 3.0 and
+/// 3.6 mm. Exudyn's crank is brought to speed as the map's spin-up brings
+/// it, over two revolutions' time from rest (a velocity constraint), and
+/// held for 0.6 s. Per revolution of time, the rod's largest |mid_defl|
+/// after the tenth: measured at 270 rad/s 2.75–3.24 mm, at 285 rad/s
+/// 3.58–3.66 mm, both about the map's orbit (the spin-up's ringing decays
+/// by 3 % a revolution at the paper's damping); at 280 rad/s the peaks
+/// grow from 3.2 mm to 4.9 mm, 1.29 times the map's orbit, until the
+/// exact rod's nonlinearity holds them. The bounds: stable, every peak
+/// after the tenth revolution within 15 % of the orbit's; unstable, a
+/// peak past 1.2 times it.
+///
+/// Exudyn's absolute tolerance here is 10⁻⁶ N, not 10⁻⁹: with the crank
+/// held from rest its first step's residual stalls above 10⁻⁹ N and the
+/// solver stops at t = 0 (measured; the relative tolerance 10⁻⁷ still
+/// governs once the rod is loaded).
+#[test]
+#[ignore = "needs Exudyn in the peers' venv that tests/run prepares (tests/setup-ros)"]
+fn exudyns_rod_grows_where_the_map_says_unstable() {
+    use flexcrank::study::stability::floquet;
+    let cfg = ModelConfig::paper_max_stiffness()
+        .edited(|r| {
+            r.mesh.n_rod = 8;
+            r.formulation = FormulationKind::Coupled;
+            r.slider.mass = 1.2;
+        })
+        .unwrap();
+    for (speed, unstable) in [(270.0_f64, false), (280.0, true), (285.0, false)] {
+        let map = floquet(&cfg, speed).unwrap();
+        assert!(map.within_model && map.orbit_closed, "{map:?}");
+        assert_eq!(map.unstable(), unstable, "{speed} rad/s: {map:?}");
+        let period = std::f64::consts::TAU / speed;
+        let text = exudyn(&[
+            "--elements",
+            "8",
+            "--speed",
+            &speed.to_string(),
+            "--ramp",
+            &(2.0 * period).to_string(),
+            "--slider-mass",
+            "1.2",
+            "--duration",
+            "0.6",
+            "--rel-tol",
+            "1e-7",
+            "--abs-tol",
+            "1e-6",
+        ]);
+        let mut peaks = Vec::new();
+        for (t, _, d) in columns(&text) {
+            let k = (t / period) as usize;
+            if peaks.len() <= k {
+                peaks.resize(k + 1, 0.0_f64);
+            }
+            peaks[k] = peaks[k].max(d.abs());
+        }
+        // Whole revolutions only.
+        peaks.pop();
+        let late = &peaks[10..];
+        let ratio: Vec<f64> = late.iter().map(|p| p / map.peak_deflection).collect();
+        let (low, high) = ratio
+            .iter()
+            .fold((f64::INFINITY, 0.0_f64), |(l, h), &r| (l.min(r), h.max(r)));
+        eprintln!(
+            "{speed} rad/s: map |μ| {:.3}, orbit {:.2} mm; Exudyn's peaks after the tenth \
+             revolution {low:.3}–{high:.3} of it",
+            map.largest,
+            map.peak_deflection * 1e3
+        );
+        if unstable {
+            assert!(high > 1.2, "{speed} rad/s: {ratio:?}");
+        } else {
+            assert!(low > 0.85 && high < 1.15, "{speed} rad/s: {ratio:?}");
+        }
+    }
 }

@@ -9,23 +9,22 @@
 //! step and does not grow in these damped systems; measured: 1.5e-13 on
 //! the paper case, 5.4e-13 on the refined one).
 //!
-//! Coupled: a run made by flexcrank 87f28aa against today's. The rework
-//! after it (the element kernel over a split axial/bending layout, the hub
-//! geometry formed only for outputs, the x86-64-v3 build) kept every
-//! operation and its order, bit for bit. Newton's start then changed
-//! (the quadratic extrapolation plus the recurrence of its errors,
-//! `model::coupled`), which moves each step's iterate within the stopping
-//! rule's tolerance: the runs now differ by their Newton remainders, not by
-//! round-off. So the coupled case is held against the converged discrete
-//! solution (six iterations every step) too: 87f28aa's run is within
-//! 9.5e-10 of each coordinate's peak of it (measured; worst in θ₇),
-//! today's within 9.8e-10 (also θ₇; 1.5e-10 with the recurrence of order
-//! 2, which took a second iteration more often, so that fewer steps ended
-//! near the tolerance; the start of today skips its fit where the errors
-//! are negligible, and more steps end near it still). Both are what the
-//! stopping rule's tolerance leaves here; the bound, 1.5e-9 of the peak
-//! for both, leaves 1.5 times that; today's run against 87f28aa's, every
-//! column, within 1.5e-9 of the peak.
+//! Coupled: a run made by flexcrank 0.4.1 against today's. 87f28aa's run
+//! was the reference until 0.4.1 changed the model on purpose (the
+//! membrane strain's quartic term, docs/engine.md), which moved it by
+//! 9.0e-6 of a coordinate's peak (θ₁₁); the rework between them (the
+//! element kernel over a split axial/bending layout, the hub geometry
+//! formed only for outputs, the x86-64-v3 build) had kept every operation
+//! and its order, bit for bit. Newton's start, which changed before
+//! 0.4.1 (the quadratic extrapolation plus the recurrence of its errors,
+//! `model::coupled`), moves each step's iterate within the stopping rule's
+//! tolerance, so a later change of it moves the runs by their Newton
+//! remainders, not by round-off. So the coupled case is held against the
+//! converged discrete solution (six iterations every step) too: the stored
+//! run and today's are within 9.7e-10 of each coordinate's peak of it
+//! (measured, θ₇), what the stopping rule's tolerance leaves here; the
+//! bound, 1.5e-9 of the peak for both, leaves 1.5 times that; today's run
+//! against the stored one, every column, within 1.5e-9 of the peak.
 
 use std::path::Path;
 
@@ -176,8 +175,8 @@ fn coupled_refined_runs_are_within_their_newton_remainders() {
     let (old, old_name) = worst(&names, &reference, &reference, &converged);
     let (new, new_name) = worst(&names, &reference, &today, &converged);
     eprintln!(
-        "against six iterations every step: 87f28aa's run {old:.2e} of the peak (in {old_name}), today's {new:.2e} (in {new_name})"
+        "against six iterations every step: the stored run {old:.2e} of the peak (in {old_name}), today's {new:.2e} (in {new_name})"
     );
-    assert!(old <= 1.5e-9, "87f28aa's run: {old_name} off by {old:e}");
+    assert!(old <= 1.5e-9, "the stored run: {old_name} off by {old:e}");
     assert!(new <= 1.5e-9, "today's run: {new_name} off by {new:e}");
 }

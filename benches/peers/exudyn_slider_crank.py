@@ -362,7 +362,14 @@ def main():
                                    a.speed, a.ramp, a.slider_mass)
     s = settings(exu, a)
     t0 = time.perf_counter()
-    exu.SolveDynamic(mbs, s)
+    # A run whose Newton iteration fails (the rod buckled past what the
+    # step resolves) still writes what it computed, and says where it
+    # stopped; it then exits 3.
+    terminated = None
+    try:
+        exu.SolveDynamic(mbs, s)
+    except exu.SolverError as err:
+        terminated = str(err)
     wall = time.perf_counter() - t0
     it = mbs.sys["dynamicSolver"].it
 
@@ -410,6 +417,7 @@ def main():
         "newton_jacobians": int(it.newtonJacobiCount),
         "rejected_modified_newton_steps": int(it.rejectedModifiedNewtonSteps),
         "exudyn_version": exu.config.Version(),
+        "terminated": terminated,
     }
     if a.rigid_check:
         ref, om_ref = rigid_reference(a.duration, a.h)
@@ -418,6 +426,8 @@ def main():
         summary["rigid_omega_end"] = om_ref
         summary["max_abs_phi_minus_rigid"] = float(np.max(np.abs(phi[:n] - np.asarray(ref[:n]))))
     print(json.dumps(summary))
+    if terminated:
+        sys.exit(3)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ spec:
       restartPolicy: Never
       containers:
         - name: merge
-          image: flexcrank:0.4.0
+          image: flexcrank:0.4.1
           command: ["flexcrank"]
           args:
             - tolerance

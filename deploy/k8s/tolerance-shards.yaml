@@ -24,7 +24,7 @@ spec:
       restartPolicy: Never
       containers:
         - name: shard
-          image: flexcrank:0.4.0
+          image: flexcrank:0.4.1
           command: ["flexcrank"]
           args:
             - tolerance

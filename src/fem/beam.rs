@@ -79,6 +79,20 @@ pub fn shape(xi: f64, h: f64) -> (Vec6, Vec6) {
     )
 }
 
+/// The transverse shape functions' first derivatives dN_t/ds at ξ for an
+/// element of length h (the slope v′ = N_t′ · δ), over the same six DOFs.
+pub fn slope_row(xi: f64, h: f64) -> Vec6 {
+    let x2 = xi * xi;
+    [
+        0.0,
+        6.0 * (x2 - xi) / h,
+        1.0 - 4.0 * xi + 3.0 * x2,
+        0.0,
+        6.0 * (xi - x2) / h,
+        3.0 * x2 - 2.0 * xi,
+    ]
+}
+
 /// The transverse shape functions' second derivatives d²N_t/ds² at ξ for
 /// an element of length h (the curvature v″ = N_t″ · δ), over the same
 /// six DOFs.
@@ -298,6 +312,31 @@ mod tests {
             let n = |x: f64| shape(x, h).1[m];
             let fd = (n(xi + d) - 2.0 * n(xi) + n(xi - d)) / (d * h).powi(2);
             assert!((fd - cm).abs() <= 1e-5 * (1.0 + cm.abs()), "{m}");
+        }
+    }
+
+    /// The slope rows are the shape functions' first difference, and
+    /// the curvature rows' integral: N_t′(1) − N_t′(0) = ∫ N_t″ ds
+    /// (3-point Gauss, exact for the linear N_t″).
+    #[test]
+    fn slope_rows_are_the_shape_functions_derivative() {
+        let (h, d) = (0.2, 1e-6);
+        for xi in [0.0, 0.37, 1.0] {
+            let s = slope_row(xi, h);
+            for (m, sm) in s.iter().enumerate() {
+                let n = |x: f64| shape(x, h).1[m];
+                let fd = (n(xi + d) - n(xi - d)) / (2.0 * d * h);
+                assert!((fd - sm).abs() <= 1e-8 * (1.0 + sm.abs()), "{xi} {m}");
+            }
+        }
+        let (a, b) = (slope_row(0.0, h), slope_row(1.0, h));
+        let r = (0.6f64).sqrt();
+        for m in 0..6 {
+            let integral: f64 = [(0.5 * (1.0 - r), 5.0), (0.5, 8.0), (0.5 * (1.0 + r), 5.0)]
+                .iter()
+                .map(|&(xi, w)| w / 18.0 * h * curvature_row(xi, h)[m])
+                .sum();
+            assert!((b[m] - a[m] - integral).abs() <= 1e-12, "{m}");
         }
     }
 

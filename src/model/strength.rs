@@ -6,8 +6,12 @@
 //! of length h the axial strain is constant and the curvature linear:
 //!
 //! ```text
-//! ε_a = (p₂ − p₁) / h,    v″(ξ) = N_t″(ξ) · δ    (fem::beam::curvature_row)
+//! ε_a = (p₂ − p₁ + ½∫v′² ds) / h,    v″(ξ) = N_t″(ξ) · δ    (fem::beam::curvature_row)
 //! ```
+//!
+//! (ε_a the element's mean membrane strain, the axial force over EA that
+//! the coupled model's rod bends under; its ½v′² part is 250 µε at a
+//! 4-mm deflection of the paper's rod).
 //!
 //! At the outer fibre of a tube of outer diameter D (the tube of the
 //! link's area and second moment, [`Tube::from_section`]) the strain is
@@ -27,7 +31,7 @@ use std::ops::Range;
 
 use super::config::ModelConfig;
 use super::state::{NodeDeflection, NodeInfo, State};
-use crate::fem::beam::curvature_row;
+use crate::fem::beam::{curvature_row, slope_row, GAUSS_5};
 use crate::fem::mesh::Link;
 use crate::section::Tube;
 
@@ -165,21 +169,40 @@ impl Strength {
     }
 }
 
-/// The curvature v″ at ξ of the element of length h between nodes a and b.
-fn curvature(a: NodeDeflection, b: NodeDeflection, xi: f64, h: f64) -> f64 {
-    let dofs = [
+/// The element's DOFs (p₁, v₁, θ₁, p₂, v₂, θ₂) between nodes a and b.
+fn dofs(a: NodeDeflection, b: NodeDeflection) -> [f64; 6] {
+    [
         a.axial,
         a.transverse,
         a.theta,
         b.axial,
         b.transverse,
         b.theta,
-    ];
+    ]
+}
+
+/// The curvature v″ at ξ of the element of length h between nodes a and b.
+fn curvature(a: NodeDeflection, b: NodeDeflection, xi: f64, h: f64) -> f64 {
+    let d = dofs(a, b);
     curvature_row(xi, h)
         .iter()
-        .zip(&dofs)
+        .zip(&d)
         .map(|(r, d)| r * d)
         .sum()
+}
+
+/// The element's mean membrane strain (p₂ − p₁ + ½∫v′² ds)/h (Gauss
+/// quadrature, exact for the cubic's slope squared).
+fn membrane_strain(a: NodeDeflection, b: NodeDeflection, h: f64) -> f64 {
+    let d = dofs(a, b);
+    let stretch: f64 = GAUSS_5
+        .iter()
+        .map(|&(xi, w)| {
+            let slope: f64 = slope_row(xi, h).iter().zip(&d).map(|(r, d)| r * d).sum();
+            0.5 * w * h * slope * slope
+        })
+        .sum();
+    (b.axial - a.axial + stretch) / h
 }
 
 impl LinkStrength {
@@ -194,7 +217,7 @@ impl LinkStrength {
         };
         for (e, pair) in nodes.windows(2).enumerate() {
             let (a, b) = (pair[0], pair[1]);
-            let axial = ((b.axial - a.axial) / self.h).abs();
+            let axial = membrane_strain(a, b, self.h).abs();
             for end in [0.0, 1.0] {
                 let k = curvature(a, b, end, self.h);
                 let strain = axial + k.abs() * self.half_depth;
@@ -219,7 +242,8 @@ mod tests {
     /// p = ε₀s (a quadratic, which the Hermite cubic holds exactly). The
     /// outer-fibre strain is then ε₀ + κ D/2 everywhere, D the tube's of
     /// the rod's area A and second moment I: D² + d² = 16I/A and
-    /// D² − d² = 4A/π, so D² = 8I/A + 2A/π.
+    /// D² − d² = 4A/π, so D² = 8I/A + 2A/π. The slope κs adds its
+    /// membrane strain, on the last element [l − h, l] ½κ²(l³ − (l − h)³)/(3h).
     #[test]
     fn uniform_bending_and_stretch_give_the_beam_formula() {
         let cfg = ModelConfig::paper_max_stiffness()
@@ -245,7 +269,9 @@ mod tests {
         let peak = strength.peak(&st);
         let (a, i) = (cfg.rod.area, cfg.rod.second_moment);
         let d = (8.0 * i / a + 2.0 * a / std::f64::consts::PI).sqrt();
-        let want = eps0 + kappa * d / 2.0;
+        let (l, h) = (cfg.rod.length, cfg.rod.length / 4.0);
+        let stretch = 0.5 * kappa * kappa * (l.powi(3) - (l - h).powi(3)) / (3.0 * h);
+        let want = eps0 + stretch + kappa * d / 2.0;
         assert_eq!(peak.link, Link::Rod);
         // Round-off of the curvature's differences of nodal values.
         assert!(

@@ -469,23 +469,22 @@ mod tests {
 
     /// Both sides of a boundary of the map, against the time simulation
     /// held at constant speed (the coupled model, the paper's mechanism
-    /// as config/hil.yaml has it, with a 1.8-kg slider, whose inertial
-    /// force m r ω² reaches 10 kN at 240 rad/s, near the rod's Euler load
-    /// π²EI/l² = 11.9 kN). At 240 rad/s the map says unstable (|μ| 5.4
-    /// measured): the response a spin-up from rest reaches leaves the
-    /// model (measured: the spin-up's steps fail). At 220 and 230 rad/s
-    /// it says stable (|μ| 0.970): two runs from the periodic response,
-    /// one of them off by 10⁻⁹ m in one coordinate, stay within the bound
-    /// for 30 revolutions and draw together, by at most 3|μ|³⁰ (the
-    /// dominant multiplier's decay, with room for the other modes' share
-    /// of the start; measured 0.030 and 0.109 against |μ|³⁰ = 0.40); at
-    /// 220 rad/s the spun-up response stays within the bound too.
+    /// as config/hil.yaml has it, with a 1.2-kg slider, whose map has a
+    /// narrow unstable band at 280 rad/s, just below the speeds whose
+    /// response leaves the model). Two runs from the periodic response,
+    /// one of them off by 10⁻⁹ m in one coordinate, for 30 revolutions:
+    /// at 280 rad/s, where the map says unstable (|μ| 1.11), their gap
+    /// grows as |μ|³⁰ within a factor of 3 (the other modes' share of the
+    /// start); at 270 and 285 rad/s, where it says stable (|μ| 0.97), they
+    /// stay within the bound and draw together, by at most 3|μ|³⁰.
+    /// Exudyn's exact rod, held at these speeds, does the same
+    /// (tests/exudyn.rs, `exudyns_rod_grows_where_the_map_says_unstable`).
     #[test]
     fn the_maps_verdict_matches_the_time_simulation() {
         let cfg = ModelConfig::paper_max_stiffness()
             .edited(|r| {
                 r.formulation = FormulationKind::Coupled;
-                r.slider.mass = 1.8;
+                r.slider.mass = 1.2;
             })
             .unwrap();
         let bound = cfg.deflection_limit();
@@ -509,41 +508,29 @@ mod tests {
             let peak = a.iter().map(|r| r.0).fold(0.0, f64::max);
             (gap, peak, a.len().min(b.len()))
         };
-        let unstable = floquet(&cfg, 240.0).unwrap();
+        let unstable = floquet(&cfg, 280.0).unwrap();
         assert!(unstable.within_model && unstable.unstable(), "{unstable:?}");
-        assert!(unstable.largest > 2.0, "{unstable:?}");
-        // The response a spin-up reaches, held 30 revolutions: it leaves
-        // the model (a step fails, or it passes the bound; measured: the
-        // spin-up itself fails) at 240 rad/s.
-        let held_from_spin_up = |speed: f64| {
-            let h = Held::new(&cfg, speed).unwrap();
-            // A spin-up that fails has left the model already: no revolution.
-            let Some(y0) = h.spun_up(&cfg).unwrap() else {
-                return (0, f64::NAN);
-            };
-            let run = response(&cfg, speed, 30, &y0);
-            (run.len(), run.iter().map(|r| r.0).fold(0.0, f64::max))
-        };
-        let (ran, peak) = held_from_spin_up(240.0);
-        eprintln!("240 rad/s from the spin-up: {ran} revolutions, peak {peak:.2e} m");
-        assert!(ran < 30 || peak > bound, "{ran} revolutions, peak {peak}");
-        for speed in [220.0, 230.0] {
+        assert!(unstable.largest > 1.05, "{unstable:?}");
+        // Two runs from the periodic response, 1 nm apart: the gap grows
+        // as the dominant multiplier says, |μ|³⁰ within a factor of 3 (the
+        // other modes' share of the start).
+        let (gap, peak, ran) = gaps(&unstable, 30);
+        let growth = unstable.largest.powi(30);
+        eprintln!(
+            "280 rad/s: gap after 30 revolutions {:.3}, |μ|^30 {growth:.3}, peak {peak:.2e} m",
+            gap[29]
+        );
+        assert_eq!(ran, 30, "280 rad/s: every revolution runs");
+        assert!(
+            gap[29] > 3.0 && gap[29] > growth / 3.0 && gap[29] < 3.0 * growth,
+            "280 rad/s: {gap:?}"
+        );
+        for speed in [270.0, 285.0] {
             let stable = floquet(&cfg, speed).unwrap();
             assert!(
                 stable.within_model && stable.orbit_closed && !stable.unstable(),
                 "{stable:?}"
             );
-            // The spin-up's own ringing rides on the periodic response:
-            // at 230 rad/s (periodic peak 2.45 mm) it passes the bound in
-            // the third revolution, although it decays; at 220 (2.30 mm)
-            // the spun-up response stays within it.
-            if speed == 220.0 {
-                let (ran, peak) = held_from_spin_up(speed);
-                assert!(
-                    ran == 30 && peak <= bound,
-                    "{speed}: {ran} revolutions, peak {peak}"
-                );
-            }
             let (gap, peak, ran) = gaps(&stable, 30);
             assert_eq!(ran, 30, "{speed} rad/s: every revolution runs");
             let decay = stable.largest.powi(30);

@@ -1,8 +1,9 @@
 # The refined, offset, mass-damped mechanism of ked-refined.yaml in the
 # coupled formulation: the reference run tests/data/coupled-refined.csv was
-# made with it by flexcrank 87f28aa (`simulate --duration 0.5`), before
-# the coupled solver's rework of 2026-12-18 (split element layout, hub
-# formed only for outputs).
+# made with it by flexcrank 0.4.1 (`simulate --duration 0.5`), the first
+# with the membrane strain's quartic term (it moved this run by 9.0e-6 of
+# a coordinate's peak from 87f28aa's, before the coupled solver's rework
+# of 2026-12-18, which that rework had kept bit for bit).
 flexcrank:
   ros__parameters:
     crank:

@@ -21,9 +21,11 @@
 //! ρ(q) = j + M q. Nothing is linearised in the kinetic energy: these are
 //! exact for the shape functions. Elastic forces: K q, Rayleigh damping
 //! C = αM + βK on the elastic coordinates only, and the geometric stiffness
-//! of each element's axial force P = EA (p₂ − p₁)/h, from the second-order
-//! strain energy U_G = Σ ½ P vᵀ G v (G = ∫ N_t′ᵀ N_t′, the element's bending
-//! DOFs v): the stiffening of a rotating or axially loaded beam.
+//! of each element's membrane strain ε = (p₂ − p₁ + ½ vᵀGv)/h (G = ∫ N_t′ᵀ
+//! N_t′, v the element's bending DOFs), from the strain energy ½EAhε²
+//! beyond its linear part, U_G = Σ (EA/h)((p₂ − p₁)·½vᵀGv + ⅛(vᵀGv)²): the
+//! stiffening of a rotating or axially loaded beam, with the axial force
+//! P = EA ε that the bending feels carrying the deflection's own stretch.
 //!
 //! Element matrices are computed once, by Gauss quadrature of eq. 5 (exact
 //! for these polynomials); the forces are formed element by element.
@@ -363,8 +365,8 @@ impl Body {
             let kq = mul_decoupled(&self.k_e, &qe);
             u += 0.5 * dot6(&qe, &kq);
             let v = BEND.map(|i| qe[i]);
-            let p = self.ea_h * (qe[3] - qe[0]);
-            u += 0.5 * p * quad4(&self.g_e, &v);
+            let stretch = 0.5 * quad4(&self.g_e, &v);
+            u += self.ea_h * ((qe[3] - qe[0]) * stretch + 0.5 * stretch * stretch);
         }
         u
     }
@@ -460,10 +462,12 @@ impl Body {
                 fe_b[r] += macc_b[r] - w2s * mq_b[r] + kq_b[r] + stmix_b[r];
             }
             if terms.geometric {
-                // Geometric stiffness of the axial force P = EA (p₂ − p₁)/h.
+                // The membrane strain's terms: the axial force
+                // P = EA (p₂ − p₁ + ½ vᵀGv)/h on the bending DOFs, and its
+                // stretch ½ EA vᵀGv/h on the axial ones.
                 let gv = cols4(&bl.g, &xb);
-                let p = self.ea_h * (xa[1] - xa[0]);
                 let half = 0.5 * self.ea_h * dot4(&xb, &gv);
+                let p = self.ea_h * (xa[1] - xa[0]) + half;
                 for r in 0..4 {
                     fe_b[r] += p * gv[r];
                 }
@@ -609,5 +613,84 @@ mod tests {
                 assert!((g - b.g_e[a][c]).abs() < 1e-7 * b.g_e[0][0], "{a} {c}");
             }
         }
+    }
+
+    /// The elastic forces at rest are the strain energy's gradient, the
+    /// membrane term ⅛ EA (∫v′²)²/h included (central differences of
+    /// `strain_energy` at a deflection of a few millimetres, where that
+    /// term is a fifth of the geometric one; the bound is the differences'
+    /// rounding, 10⁻⁷ of the largest force). And a chord-frame rod bent
+    /// to a half sine v = a sin(πs/l), its axial DOFs at 0, pulls on its
+    /// free end with the last element's membrane force ½(EA/h)∫v′² ds,
+    /// the integral of a²k²cos²(ks) over [l − h, l] in closed form.
+    #[test]
+    fn elastic_forces_are_the_strain_energys_gradient() {
+        let l = 0.4;
+        let b = Body::new(l, &rod(), 8, Frame::Chord, 0.0);
+        let n = b.n;
+        let none = FrameMotion {
+            w: 0.0,
+            dw: 0.0,
+            a: [0.0, 0.0],
+        };
+        let force = |q: &[f64]| {
+            let mut out = Forces::new(&b);
+            let zero = vec![0.0; n];
+            b.forces(
+                q,
+                &zero,
+                &zero,
+                &none,
+                (0.0, 0.0),
+                Terms::default(),
+                &mut out,
+            );
+            out.f_q.clone()
+        };
+        // A half sine of 4 mm with a small axial stretch.
+        let a = 4e-3;
+        let k = std::f64::consts::PI / l;
+        let mut q = vec![0.0; n];
+        for (c, &local) in b.slot.iter().enumerate() {
+            let (node, comp) = (local / 3, local % 3);
+            let x = node as f64 * b.h;
+            q[c] = match comp {
+                0 => 1e-6 * x / l,
+                1 => a * (k * x).sin(),
+                _ => a * k * (k * x).cos(),
+            };
+        }
+        let f = force(&q);
+        let scale = f.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        for c in 0..n {
+            let d = 1e-9;
+            let (mut up, mut down) = (q.clone(), q.clone());
+            up[c] += d;
+            down[c] -= d;
+            let grad = (b.strain_energy(&up) - b.strain_energy(&down)) / (2.0 * d);
+            assert!(
+                (grad - f[c]).abs() < 1e-7 * scale,
+                "{c}: {grad} against {}",
+                f[c]
+            );
+        }
+        // No stretch, only the deflection: the tip's axial force is the
+        // last element's membrane force ½EA/h ∫v′² over it.
+        for (c, &local) in b.slot.iter().enumerate() {
+            if local % 3 == 0 {
+                q[c] = 0.0;
+            }
+        }
+        let got = force(&q)[b.tip_p];
+        let (ea, h) = (rod().youngs_modulus * rod().area, b.h);
+        let slope2 = a
+            * a
+            * k
+            * k
+            * (h / 2.0 + ((2.0 * k * l).sin() - (2.0 * k * (l - h)).sin()) / (4.0 * k));
+        let want = 0.5 * ea / h * slope2;
+        eprintln!("membrane force {got} N against {want} N");
+        // The Hermite cubic's slope error on the sine: measured 2.7e-6.
+        assert!((got - want).abs() < 1e-5 * want, "{got} against {want}");
     }
 }
