@@ -31,6 +31,14 @@
 //!    more than one period late.
 //! 3. Lockstep with the same controller for 5 s: cycles per second.
 //!
+//! BENCH_SECURE=KEYSTORE runs 1 once more with SROS2 (docs/security.md):
+//! the node with ROS_SECURITY_STRATEGY=Enforce on its enclave /flexcrank,
+//! the controller on /peer, and prints the secure run's CPU, lateness
+//! ratio, overruns and latency p99 beside the plain run's. Make the
+//! keystore with the governance docs/security.md recommends, as the
+//! controller is RustDDS too: `DATA_PROTECTION=NONE METADATA_PROTECTION=ENCRYPT
+//! tests/peers/sros2/make-keystore.sh KEYSTORE /flexcrank /peer`.
+//!
 //! BENCH_CPU_LATENCY=US holds a PM QoS request of US µs on
 //! /dev/cpu_dma_latency for the whole invocation (root only), as the
 //! node's `node.cpu_dma_latency_us` does: the floor and the node run under
@@ -49,7 +57,28 @@ use flexcrank::ros::params::Params;
 use flexcrank::ros::topics::reliable;
 use futures::{SinkExt, StreamExt};
 
-fn start(domain: u16, extra: &[&str], foxglove: bool) -> Child {
+/// BENCH_SECURE's keystore.
+fn secure_keystore() -> Option<std::path::PathBuf> {
+    std::env::var_os("BENCH_SECURE").map(std::path::PathBuf::from)
+}
+
+/// The controller's context: SROS2 on enclave /peer of BENCH_SECURE's
+/// keystore where `secure`.
+fn controller_context(domain: u16, secure: bool) -> ros2_client::Context {
+    if !secure {
+        return make_context(domain, false).unwrap();
+    }
+    let request = flexcrank::ros::security::Request {
+        keystore: secure_keystore().expect("BENCH_SECURE"),
+        enclave: "/peer".into(),
+        strategy: flexcrank::ros::security::Strategy::Enforce,
+    };
+    let enclave = flexcrank::ros::security::open_enclave(&request)
+        .unwrap_or_else(|e| panic!("node_bench: BENCH_SECURE: {e}"));
+    flexcrank::ros::node::make_secure_context(domain, false, Some(&enclave)).unwrap()
+}
+
+fn start(domain: u16, extra: &[&str], foxglove: bool, secure: bool) -> Child {
     let cfg = CONFIG;
     let mut args: Vec<String> = vec!["node".into(), "--config".into(), cfg.into()];
     // BENCH_RECORD=DIR: record a bag too (to measure what recording costs).
@@ -87,6 +116,14 @@ fn start(domain: u16, extra: &[&str], foxglove: bool) -> Child {
         }
         Err(_) => Command::new(common::flexcrank_exe()),
     };
+    if secure {
+        cmd.env("ROS_SECURITY_ENABLE", "true")
+            .env(
+                "ROS_SECURITY_KEYSTORE",
+                secure_keystore().expect("BENCH_SECURE"),
+            )
+            .env("ROS_SECURITY_STRATEGY", "Enforce");
+    }
     cmd.args(&args)
         .args(extra)
         .env("ROS_DOMAIN_ID", domain.to_string())
@@ -255,9 +292,15 @@ async fn foxglove_client(addr: String, count: std::sync::Arc<std::sync::atomic::
 
 /// Part 1 of the module doc: the node in real time for `seconds`, with
 /// `extra` arguments; prints what it measured.
-async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) -> RealTime {
-    let mut child = start(domain, extra, foxglove);
-    let ctx = make_context(domain, false).unwrap();
+async fn real_time(
+    domain: u16,
+    extra: &[&str],
+    foxglove: bool,
+    seconds: f64,
+    secure: bool,
+) -> RealTime {
+    let mut child = start(domain, extra, foxglove, secure);
+    let ctx = controller_context(domain, secure);
     let mut p = peer(&ctx);
     let spinner = p.node.spinner().unwrap();
     let spin = tokio::spawn(async move {
@@ -380,10 +423,11 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
     if let Some(r) = rows.last().filter(|r| r.4.is_finite()) {
         println!("  bag samples dropped: {}", r.4);
     }
+    let latency_p99 = pct(&mut latencies, 99.0);
     println!(
         "  command-to-state latency: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms ({} samples)",
         pct(&mut latencies, 50.0),
-        pct(&mut latencies, 99.0),
+        latency_p99,
         latencies.last().copied().unwrap_or(f64::NAN),
         latencies.len()
     );
@@ -406,6 +450,7 @@ async fn real_time(domain: u16, extra: &[&str], foxglove: bool, seconds: f64) ->
         median_p99,
         overruns,
         cpu,
+        latency_p99,
         runs_per_tick: per_thread.iter().map(|t| t.2).sum(),
     }
 }
@@ -484,6 +529,8 @@ struct RealTime {
     median_p99: f64,
     overruns: f64,
     cpu: f64,
+    /// Command-to-state latency p99, ms.
+    latency_p99: f64,
     /// All the node's threads' runs per 1-ms tick.
     runs_per_tick: f64,
 }
@@ -530,7 +577,7 @@ async fn main() {
     // 2. The floor before, 1. the node, 2. the floor after.
     let before = floor(bare_seconds, &cpus);
     let foxglove = std::env::var_os("BENCH_FOXGLOVE").is_some();
-    let node = real_time(71, &[], foxglove, seconds).await;
+    let node = real_time(71, &[], foxglove, seconds, false).await;
     let after = floor(bare_seconds, &cpus);
     let bare_p99 = 0.5 * (before.p99 + after.p99);
     println!(
@@ -554,6 +601,22 @@ async fn main() {
         node.runs_per_tick * per_wake / 10.0,
         node.cpu
     );
+    if secure_keystore().is_some() {
+        println!("the same node with SROS2 (BENCH_SECURE: enclaves /flexcrank and /peer, Enforce)");
+        let sec = real_time(69, &[], foxglove, seconds, true).await;
+        println!(
+            "  secure against plain: node CPU {:.1} % against {:.1} % ({:+.1} points); tick lateness p99 {:.2}x against {:.2}x the bare loop's; overruns {} against {}; command-to-state latency p99 {:.3} ms against {:.3} ms",
+            sec.cpu,
+            node.cpu,
+            sec.cpu - node.cpu,
+            sec.median_p99 / bare_p99,
+            node.median_p99 / bare_p99,
+            sec.overruns,
+            node.overruns,
+            sec.latency_p99,
+            node.latency_p99
+        );
+    }
     if let Some(rounds) = std::env::var("BENCH_VISUALS_DELTA")
         .ok()
         .map(|v| v.parse::<usize>().unwrap_or(1).max(1))
@@ -570,10 +633,14 @@ async fn main() {
         let mut on_cpu = vec![node.cpu];
         let mut off_cpu = Vec::new();
         for k in 0..rounds {
-            off_cpu.push(real_time(73 + 2 * k as u16, &off, false, seconds).await.cpu);
+            off_cpu.push(
+                real_time(73 + 2 * k as u16, &off, false, seconds, false)
+                    .await
+                    .cpu,
+            );
             if k + 1 < rounds {
                 on_cpu.push(
-                    real_time(74 + 2 * k as u16, &[], foxglove, seconds)
+                    real_time(74 + 2 * k as u16, &[], foxglove, seconds, false)
                         .await
                         .cpu,
                 );
@@ -631,6 +698,7 @@ async fn main() {
             &["-p", "formulation:=ked", "-p", &dt],
             foxglove,
             seconds,
+            false,
         )
         .await;
         println!(
@@ -643,7 +711,7 @@ async fn main() {
 
     // 3. Lockstep.
     let domain = 72;
-    let mut child = start(domain, &["-p", "node.lockstep:=true"], false);
+    let mut child = start(domain, &["-p", "node.lockstep:=true"], false, false);
     let ctx = make_context(domain, false).unwrap();
     let p = peer(&ctx);
     let spinner = {

@@ -14,7 +14,7 @@ spec:
       restartPolicy: Never
       containers:
         - name: merge
-          image: flexcrank:0.4.1
+          image: flexcrank:0.5.0
           command: ["flexcrank"]
           args:
             - tolerance

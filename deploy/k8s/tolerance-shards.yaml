@@ -24,7 +24,7 @@ spec:
       restartPolicy: Never
       containers:
         - name: shard
-          image: flexcrank:0.4.1
+          image: flexcrank:0.5.0
           command: ["flexcrank"]
           args:
             - tolerance

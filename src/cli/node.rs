@@ -7,6 +7,7 @@ use flexcrank::ros::args::{parse_ros_args, Names};
 use flexcrank::ros::node::{self, NodeSettings};
 use flexcrank::ros::params::{merged, DEFAULT_YAML};
 use flexcrank::ros::recorder::RecordSettings;
+use flexcrank::ros::security::{open_enclave, request, Enclave, Strategy};
 
 use super::BadInput;
 
@@ -18,7 +19,8 @@ use super::BadInput;
 /// `~/reset` (std_srvs/Trigger) and `~/pause` (std_srvs/SetBool). Without
 /// --config it runs the embedded default: the paper's max-stiffness
 /// mechanism driven by the paper's torque law plus commands. Honours
-/// ROS_DOMAIN_ID, ROS_LOCALHOST_ONLY=1 and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
+/// ROS_DOMAIN_ID, ROS_LOCALHOST_ONLY=1, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+/// and SROS2's ROS_SECURITY_* with --ros-args --enclave (docs/security.md).
 /// With --foxglove it also serves the Foxglove app a live 3D view, the
 /// state for plots and the config. Stops on SIGINT or SIGTERM.
 #[derive(clap::Args, Debug, Default)]
@@ -125,6 +127,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             return Err(flexcrank::bag::BagError::Exists(dir.clone()).into());
         }
     }
+    let security = security(ros.enclave.as_deref(), &names.fqn())?;
     let settings = NodeSettings {
         record: a.record.as_ref().map(|dir| RecordSettings {
             dir: dir.clone(),
@@ -136,8 +139,57 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         domain_id: domain_id()?,
         localhost_only: localhost_only(),
         foxglove: a.foxglove,
+        security,
     };
     node::run(settings).context("the ROS 2 node failed")
+}
+
+/// The SROS2 enclave ROS_SECURITY_* and --enclave ask for, checked: with
+/// ROS_SECURITY_STRATEGY=Enforce a bad one is refused (exit 2, naming the
+/// file and why); otherwise the node goes on unsecured, with a warning.
+fn security(enclave: Option<&str>, fqn: &str) -> anyhow::Result<Option<Enclave>> {
+    let env = |k: &str| std::env::var(k).ok();
+    let Some(req) = request(&env, enclave, fqn).map_err(|e| BadInput(format!("security: {e}")))?
+    else {
+        if enclave.is_some() {
+            log::warn!("--enclave is ignored: security is off (ROS_SECURITY_ENABLE is not true)");
+        }
+        log::info!("security off (ROS_SECURITY_ENABLE is not true): an unsecured DDS participant");
+        return Ok(None);
+    };
+    match open_enclave(&req) {
+        Ok(e) => {
+            log::info!(
+                "security on ({:?}): enclave {} ({}), certificate {}, valid until {} ({} days)",
+                req.strategy,
+                e.name,
+                e.dir.display(),
+                e.subject,
+                e.not_after,
+                e.days_left
+            );
+            log::info!("governance: {}", e.governance.summary());
+            if e.governance.data == "ENCRYPT" || e.governance.data == "SIGN" {
+                log::warn!(
+                    "governance protects payloads ({}): RustDDS 0.15.1 drops received payloads                      whose length is not a multiple of 4 from Fast DDS writers (joint_commands,                      service requests; torque_command's 12 bytes arrive). Protect the topics'                      submessages instead (metadata_protection_kind ENCRYPT,                      data_protection_kind NONE): the payload is then encrypted with the                      submessage (docs/security.md)",
+                    e.governance.data
+                );
+            }
+            Ok(Some(e))
+        }
+        Err(err) if req.strategy == Strategy::Enforce => Err(BadInput(format!(
+            "security (ROS_SECURITY_STRATEGY=Enforce): enclave {} refused: {err}",
+            req.enclave
+        ))
+        .into()),
+        Err(err) => {
+            log::warn!(
+                "security: enclave {} unusable ({err}); ROS_SECURITY_STRATEGY is Permissive, so                  the node runs UNSECURED: any participant on the domain can command it",
+                req.enclave
+            );
+            Ok(None)
+        }
+    }
 }
 
 /// `log` to stderr: RUST_LOG if set, else `--log-level` (default info) for

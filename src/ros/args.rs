@@ -59,6 +59,8 @@ pub struct RosArgs {
     pub params_files: Vec<String>,
     /// `--log-level`.
     pub log_level: Option<String>,
+    /// `--enclave`: the SROS2 enclave (ros::security).
+    pub enclave: Option<String>,
 }
 
 /// Parses the arguments that follow `--ros-args` (the first `--ros-args`
@@ -112,9 +114,7 @@ pub fn parse_ros_args(args: &[String]) -> Result<RosArgs, ArgsError> {
             }
             "--params-file" => out.params_files.push(value(a)?),
             "--log-level" => out.log_level = Some(value(a)?),
-            "-e" | "--enclave" => {
-                value(a)?; // security enclaves do not apply without DDS security
-            }
+            "-e" | "--enclave" => out.enclave = Some(value(a)?),
             other => return Err(ArgsError::Unknown(other.to_string())),
         }
     }

@@ -23,6 +23,7 @@ pub mod params;
 pub mod peer;
 pub mod recorder;
 pub mod schemas;
+pub mod security;
 pub mod services;
 pub mod ticker;
 pub mod topics;

@@ -13,7 +13,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use ros2_client::dds::rustdds::{
-    DomainParticipant, DomainParticipantBuilder, TopicDescription, TopicKind,
+    DomainParticipant, DomainParticipantBuilder, DomainParticipantSecurityConfigFiles,
+    TopicDescription, TopicKind,
 };
 use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceTypeName};
 
@@ -27,6 +28,7 @@ use super::outputs::Outputs;
 use super::pacer::{hold_cpu_latency, pin_to, AffinityError, LatencyError};
 use super::params::{NodeConfig, Params};
 use super::recorder::{wall_ns, RecordSettings, Recorder};
+use super::security::Enclave;
 use super::services::{ask, serve};
 use super::ticker::{self, Commands, Control, Diag, Output, TickerIo};
 use super::topics::{describe, Direction, Topic, TOPICS};
@@ -51,6 +53,8 @@ pub struct NodeSettings {
     pub record: Option<RecordSettings>,
     /// Serve the Foxglove live view, and where.
     pub foxglove: Option<std::net::SocketAddr>,
+    /// The checked SROS2 enclave, where security is on.
+    pub security: Option<Enclave>,
 }
 
 /// A library error as a source.
@@ -116,9 +120,29 @@ fn name(full: &str) -> Result<Name, NodeError> {
 /// # Errors
 /// [`NodeError`] if the participant cannot be created.
 pub fn make_context(domain_id: u16, localhost_only: bool) -> Result<Context, NodeError> {
+    make_secure_context(domain_id, localhost_only, None)
+}
+
+/// [`make_context`], with DDS Security from a checked SROS2 enclave
+/// (`ros::security::open_enclave`) where one is given.
+///
+/// # Errors
+/// [`NodeError`] if the participant cannot be created (RustDDS's security
+/// plugins refuse what the checks let through, e.g. permissions whose
+/// subject is not the certificate's).
+pub fn make_secure_context(
+    domain_id: u16,
+    localhost_only: bool,
+    enclave: Option<&Enclave>,
+) -> Result<Context, NodeError> {
     let mut b = DomainParticipantBuilder::new(domain_id);
     if localhost_only {
         b = b.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
+    }
+    if let Some(e) = enclave {
+        b = b.builtin_security(
+            DomainParticipantSecurityConfigFiles::with_ros_default_names(&e.dir, String::new()),
+        );
     }
     let dp = create("DDS participant", b.build())?;
     create("ROS 2 context", Context::from_domain_participant(dp))
@@ -174,6 +198,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         localhost_only,
         record,
         foxglove,
+        security,
     } = settings;
     let nc = params.node.clone();
 
@@ -186,7 +211,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
             (Some(v), Some(f))
         }
     };
-    let context = make_context(domain_id, localhost_only)?;
+    let context = make_secure_context(domain_id, localhost_only, security.as_ref())?;
     let mut node = create_node(&context, &params, &names)?;
     let spinner = create("spinner", node.spinner())?;
     let spin_task = tokio::spawn(spinner.spin());
