@@ -36,7 +36,8 @@
 //! the controller on /peer, and prints the secure run's CPU, lateness
 //! ratio, overruns and latency p99 beside the plain run's. Make the
 //! keystore with the governance docs/security.md recommends, as the
-//! controller is RustDDS too: `DATA_PROTECTION=NONE METADATA_PROTECTION=ENCRYPT
+//! controller is RustDDS too, and for the secure run's domain, 69:
+//! `ROS_DOMAIN_ID=69 DATA_PROTECTION=NONE METADATA_PROTECTION=ENCRYPT
 //! tests/peers/sros2/make-keystore.sh KEYSTORE /flexcrank /peer`.
 //!
 //! BENCH_CPU_LATENCY=US holds a PM QoS request of US µs on
