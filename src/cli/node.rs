@@ -171,7 +171,12 @@ fn security(enclave: Option<&str>, fqn: &str) -> anyhow::Result<Option<Enclave>>
             log::info!("governance: {}", e.governance.summary());
             if e.governance.data == "ENCRYPT" || e.governance.data == "SIGN" {
                 log::warn!(
-                    "governance protects payloads ({}): RustDDS 0.15.1 drops received payloads                      whose length is not a multiple of 4 from Fast DDS writers (joint_commands,                      service requests; torque_command's 12 bytes arrive). Protect the topics'                      submessages instead (metadata_protection_kind ENCRYPT,                      data_protection_kind NONE): the payload is then encrypted with the                      submessage (docs/security.md)",
+                    "governance protects payloads ({}): RustDDS 0.15.1 drops received payloads \
+                     whose length is not a multiple of 4 from Fast DDS writers (joint_commands, \
+                     service requests; torque_command's 12 bytes arrive). Protect the topics' \
+                     submessages instead (metadata_protection_kind ENCRYPT, \
+                     data_protection_kind NONE): the payload is then encrypted with the \
+                     submessage (docs/security.md)",
                     e.governance.data
                 );
             }
@@ -184,7 +189,8 @@ fn security(enclave: Option<&str>, fqn: &str) -> anyhow::Result<Option<Enclave>>
         .into()),
         Err(err) => {
             log::warn!(
-                "security: enclave {} unusable ({err}); ROS_SECURITY_STRATEGY is Permissive, so                  the node runs UNSECURED: any participant on the domain can command it",
+                "security: enclave {} unusable ({err}); ROS_SECURITY_STRATEGY is Permissive, so \
+                 the node runs UNSECURED: any participant on the domain can command it",
                 req.enclave
             );
             Ok(None)

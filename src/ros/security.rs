@@ -179,7 +179,8 @@ pub fn request(
         .or_else(|| env("ROS_SECURITY_ENCLAVE_OVERRIDE").filter(|e| !e.trim().is_empty()))
         .unwrap_or_else(|| fqn.to_string());
     let name = name.trim().to_string();
-    if !name.starts_with('/') || name.split('/').skip(1).any(str::is_empty) && name != "/" {
+    let empty_part = name != "/" && name.split('/').skip(1).any(str::is_empty);
+    if !name.starts_with('/') || empty_part {
         return Err(SecurityError::BadName(name));
     }
     let strategy = match env("ROS_SECURITY_STRATEGY").as_deref().map(str::trim) {
