@@ -18,7 +18,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 use common::{hil_ideal_args, repo, require_isolation, start_node_env, wait_exit, STOP_LIMIT};
-use flexcrank::ros::msgs::{decode, DiagnosticArray, JointState, MechanismState};
+use flexcrank::ros::msgs::{decode, encode, DiagnosticArray, JointState, MechanismState};
 
 /// The secure Fast DDS peer.
 fn peer_exe() -> PathBuf {
@@ -221,7 +221,11 @@ fn secure_env(ks: &Path) -> Vec<(&'static str, String)> {
 }
 
 fn node(domain: u16, ks: &Path, ros_args: &[&str]) -> common::NodeProc {
-    let args = hil_ideal_args(&[], ros_args);
+    node_with(domain, ks, &[], ros_args)
+}
+
+fn node_with(domain: u16, ks: &Path, flags: &[&str], ros_args: &[&str]) -> common::NodeProc {
+    let args = hil_ideal_args(flags, ros_args);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let env = secure_env(ks);
     let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
@@ -247,28 +251,182 @@ fn ready(n: &mut common::NodeProc) {
     panic!("no start-up summary in 30 s: {}", n.stderr());
 }
 
+/// tcpdump (Debian's, nobody's here) on the namespace's loopback,
+/// writing every UDP packet whole to a file as it comes.
+struct Capture {
+    child: Child,
+    file: PathBuf,
+    // Held open: tcpdump reports its counts there at the end.
+    _err: BufReader<std::process::ChildStderr>,
+}
+
+impl Capture {
+    /// Starts it, and returns once tcpdump says it is listening.
+    fn start(file: &Path) -> Self {
+        require_isolation();
+        // -Z root: Debian's tcpdump would otherwise drop to its own user,
+        // which cannot write into the test's private directory.
+        let mut child = Command::new("tcpdump")
+            .args(["-i", "lo", "-U", "-s", "0", "-Z", "root", "-w"])
+            .arg(file)
+            .arg("udp")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("tcpdump (.ci/run installs Debian's)");
+        let mut err = BufReader::new(child.stderr.take().unwrap());
+        let mut line = String::new();
+        loop {
+            line.clear();
+            if err.read_line(&mut line).unwrap_or(0) == 0 {
+                panic!("tcpdump ended before listening: {line}");
+            }
+            if line.contains("listening on lo") {
+                break;
+            }
+        }
+        Capture {
+            child,
+            file: file.into(),
+            _err: err,
+        }
+    }
+
+    /// Stops it (SIGINT: it writes out what it holds) and returns the
+    /// capture file's bytes.
+    fn stop(mut self) -> Vec<u8> {
+        // The child's PID fits: Linux PIDs are below 2^22.
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGINT) };
+        let status = wait_exit(&mut self.child, STOP_LIMIT);
+        assert!(status.is_some(), "tcpdump did not stop on SIGINT");
+        std::fs::read(&self.file).unwrap()
+    }
+}
+
+/// Whether `needle` occurs in `hay`.
+fn contains(hay: &[u8], needle: &[u8]) -> bool {
+    hay.windows(needle.len()).any(|w| w == needle)
+}
+
+/// What a ros2-client 0.12.1 (RustDDS 0.15.1) program on enclave /peer
+/// of `ks` read from the node, each sample's length unpadded (as the
+/// node's own encoder writes it): RustDDS drops an encrypted payload
+/// whose length is not a multiple of 4 unless the node pads it
+/// (docs/security.md).
+struct RustDdsReads {
+    /// /diagnostics reports (2 mod 4), until one and at least 3 have come.
+    diagnostics: Vec<usize>,
+    /// The URDF on /robot_description (transient local; 1 mod 4).
+    description: Option<usize>,
+    /// ~/reset's response (3 mod 4), to a request padded as ROS 2
+    /// Jazzy's Fast DDS pads it.
+    reset: Option<usize>,
+}
+
+fn rustdds_reads(domain: u16, ks: &Path) -> RustDdsReads {
+    use flexcrank::ros::msgs::{Padded, StringMsg, TriggerRequest, TriggerResponse};
+    use flexcrank::ros::topics::{reliable, Topic};
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let request = flexcrank::ros::security::Request {
+            keystore: ks.into(),
+            enclave: "/peer".into(),
+            strategy: flexcrank::ros::security::Strategy::Enforce,
+        };
+        let enclave = flexcrank::ros::security::open_enclave(&request).unwrap();
+        let context =
+            flexcrank::ros::node::make_secure_context(domain, false, Some(&enclave)).unwrap();
+        let mut peer = common::RustPeer::on(context, "rustdds_reader");
+        let limit = Duration::from_secs(30);
+        let reports = peer.subscription::<DiagnosticArray>(
+            "/diagnostics",
+            "diagnostic_msgs",
+            "DiagnosticArray",
+            reliable(10),
+        );
+        let mut diagnostics = Vec::new();
+        while diagnostics.len() < 20 {
+            let Some(d) = common::next_where(&reports, limit, |_| true).await else {
+                break;
+            };
+            diagnostics.push(encode(&d).unwrap().len());
+            if diagnostics.iter().any(|l| l % 4 != 0) && diagnostics.len() >= 3 {
+                break;
+            }
+        }
+        let urdf = peer.subscription::<StringMsg>(
+            "/robot_description",
+            "std_msgs",
+            "String",
+            Topic::RobotDescription.spec().qos(1),
+        );
+        let description = common::next_where(&urdf, limit, |_| true)
+            .await
+            .map(|m| encode(&m).unwrap().len());
+        let client = peer
+            .node
+            .create_client::<Padded<TriggerRequest>, TriggerResponse>(
+                ros2_client::ServiceMapping::Enhanced,
+                &ros2_client::Name::parse("/flexcrank/reset").unwrap(),
+                &ros2_client::ServiceTypeName::new("std_srvs", "Trigger"),
+                reliable(10),
+                reliable(10),
+            )
+            .unwrap();
+        let reset = async {
+            client.wait_for_service(&peer.node).await;
+            client
+                .async_call_service(Padded::new(TriggerRequest::default(), true))
+                .await
+        };
+        let reset = match tokio::time::timeout(limit, reset).await {
+            Ok(Ok(r)) => {
+                assert!(r.success, "{r:?}");
+                Some(encode(&r).unwrap().len())
+            }
+            _ => None,
+        };
+        RustDdsReads {
+            diagnostics,
+            description,
+            reset,
+        }
+    })
+}
+
 const JOINT_STATE: &str = "raw:sensor_msgs::msg::dds_::JointState_";
 const MECHANISM_STATE: &str = "raw:flexcrank_msgs::msg::dds_::MechanismState_";
 const DIAGNOSTICS: &str = "raw:diagnostic_msgs::msg::dds_::DiagnosticArray_";
 
 /// An authorised Fast DDS peer, under sros2's default governance
 /// (discovery, liveliness and every topic's submessages and payloads
-/// encrypted, RTPS messages signed): its torque commands of 0.5 N·m reach
-/// the node, which applies them (the crank, at rest, speeds up), and it
-/// reads joint_states and mechanism_state, decoded here with the node's
-/// own types. The node's start-up log names the enclave, its
-/// certificate's subject and what the governance protects.
+/// encrypted, RTPS messages signed): its torque commands of 0.4321 N·m
+/// reach the node, which applies them (the crank, at rest, speeds up),
+/// and it reads joint_states and mechanism_state, decoded here with the
+/// node's own types. A RustDDS reader gets /diagnostics reports of every
+/// length (the node pads them). A capture of the namespace's loopback
+/// holds neither the torque's bytes nor a joint's name, and the bag the
+/// node records holds the states the peer read. The node's start-up log
+/// names the enclave, its certificate's subject and what the governance
+/// protects.
 #[test]
-#[ignore = "needs tests/run: its network namespace and target/sros2-peer (tests/setup-ros)"]
+#[ignore = "needs tests/run: its network namespace, target/sros2-peer (tests/setup-ros) and tcpdump"]
 fn an_authorised_peer_commands_the_crank_and_reads_its_state() {
+    // A marker: its 8 bytes are unlikely in anything but this torque.
+    const TORQUE: f64 = 0.4321;
     let (_slot, dir, ks, d) = begin(41);
     let enclave = ks.join("enclaves/peer").display().to_string();
-    let mut n = node(d, &ks, &[]);
+    let capture = Capture::start(&dir.path().join("lo.pcap"));
+    let bag = dir.path().join("bag");
+    let mut n = node_with(d, &ks, &["--record", bag.to_str().unwrap()], &[]);
     ready(&mut n);
     // One participant joins at a time, each after the one before has its
     // data (docs/security.md, a reader that joins while the node starts):
     // the states reader, then the mechanism_state reader, then the
-    // commands.
+    // commands, then (once those have gone) the RustDDS reader.
     let mut states = Joined::new(d, &enclave, "rt/joint_states", JOINT_STATE);
     let mut js: Vec<JointState> = vec![states.next()];
     let mut mech = Joined::new(d, &enclave, "rt/mechanism_state", MECHANISM_STATE);
@@ -287,7 +445,7 @@ fn an_authorised_peer_commands_the_crank_and_reads_its_state() {
             "--type",
             "float64",
             "--value",
-            "0.5",
+            &TORQUE.to_string(),
             "--count",
             "20000",
             "--period-ms",
@@ -312,7 +470,9 @@ fn an_authorised_peer_commands_the_crank_and_reads_its_state() {
     }
     drop(states);
     let tout = torque.stop();
+    let rustdds = rustdds_reads(d, &ks);
     let (exit, _) = n.stop(libc::SIGINT, STOP_LIMIT);
+    let pcap = capture.stop();
     let log = n.stderr();
     let Some(m) = moving else {
         panic!("the crank never moved: {} states\n{tout}\n{log}", js.len())
@@ -328,8 +488,9 @@ fn an_authorised_peer_commands_the_crank_and_reads_its_state() {
         first.velocity[crank],
         last.velocity[crank]
     );
-    // Under 0.5 N·m from rest the crank speeds up (not monotonically: the
-    // mechanism's inertia changes with the angle) and never turns back.
+    // Under a positive torque from rest the crank speeds up (not
+    // monotonically: the mechanism's inertia changes with the angle) and
+    // never turns back.
     assert!(
         first.velocity[crank] > 0.0 && last.velocity[crank] > first.velocity[crank],
         "{:?} then {:?}",
@@ -352,6 +513,86 @@ fn an_authorised_peer_commands_the_crank_and_reads_its_state() {
         "discovery ENCRYPT",
     ] {
         assert!(log.contains(what), "{what}: {log}");
+    }
+
+    // The RustDDS reader: without the node's padding, no sample whose
+    // length is not a multiple of 4 would arrive. It reads each length
+    // mod 4: a joint_states sample is 0 (its last field is 4-aligned, a
+    // unit test in src/ros/msgs/cdr.rs shows), a report 2, the URDF 1 and
+    // the reset's response 3.
+    let RustDdsReads {
+        diagnostics,
+        description,
+        reset,
+    } = rustdds;
+    eprintln!(
+        "RustDDS reader, unpadded lengths: /diagnostics {diagnostics:?}, /robot_description \
+         {description:?}, ~/reset's response {reset:?} bytes"
+    );
+    assert!(
+        diagnostics.len() >= 3 && diagnostics.iter().any(|l| l % 4 != 0),
+        "RustDDS reader under payload encryption: reports of {diagnostics:?} bytes"
+    );
+    let mut residues: Vec<usize> = diagnostics.iter().map(|l| l % 4).collect();
+    residues.push(encode(&js[0]).unwrap().len() % 4);
+    residues.extend(description.map(|l| l % 4));
+    residues.extend(reset.map(|l| l % 4));
+    residues.sort_unstable();
+    residues.dedup();
+    assert!(description.is_some(), "no URDF through the RustDDS reader");
+    assert!(
+        reset.is_some(),
+        "no reset response through the RustDDS client"
+    );
+    assert_eq!(residues, [0, 1, 2, 3], "lengths mod 4 read");
+    // Nothing in clear. The capture holds the run's traffic: the
+    // permissions document, which DDS Security's handshake sends in clear
+    // (docs/security.md), and more bytes than the joint_states read.
+    let state_bytes = js.len() * encode(&js[0]).unwrap().len();
+    eprintln!(
+        "capture: {} bytes, the joint_states read {state_bytes}",
+        pcap.len()
+    );
+    assert!(
+        contains(&pcap, b"<subject_name>CN=/flexcrank"),
+        "no handshake in the capture"
+    );
+    assert!(pcap.len() > state_bytes, "{} bytes captured", pcap.len());
+    assert!(
+        !contains(&pcap, &TORQUE.to_le_bytes()),
+        "the torque command's value is on the wire in clear"
+    );
+    for name in &js[0].name {
+        assert!(
+            !contains(&pcap, name.as_bytes()),
+            "joint name {name} on the wire in clear"
+        );
+    }
+
+    // The bag: recorded as without security, and not encrypted (the
+    // user's own file): every state the peer read is in it, byte for byte
+    // as the node's encoder writes it, joint names in clear.
+    let recorded: Vec<JointState> = common::bag_messages(&bag, "/joint_states")
+        .iter()
+        .map(|b| {
+            assert_eq!(b.len() % 4, 0, "a JointState sample is 4-aligned");
+            decode(b).unwrap()
+        })
+        .collect();
+    for s in &js {
+        assert!(
+            recorded.contains(s),
+            "a state the peer read is not in the bag: {s:?}"
+        );
+    }
+    let first_bytes = common::bag_messages(&bag, "/joint_states").remove(0);
+    assert!(contains(&first_bytes, b"crank_joint"));
+    let reports = common::bag_messages(&bag, "/diagnostics");
+    assert!(!reports.is_empty());
+    for r in &reports {
+        // Unpadded: what the node's encoder gives.
+        let d: DiagnosticArray = decode(r).unwrap();
+        assert_eq!(encode(&d).unwrap(), *r);
     }
 }
 

@@ -169,14 +169,15 @@ fn security(enclave: Option<&str>, fqn: &str) -> anyhow::Result<Option<Enclave>>
                 e.days_left
             );
             log::info!("governance: {}", e.governance.summary());
-            if e.governance.data == "ENCRYPT" || e.governance.data == "SIGN" {
+            if e.governance.protects_payloads() {
                 log::warn!(
-                    "governance protects payloads ({}): RustDDS 0.15.1 drops received payloads \
-                     whose length is not a multiple of 4 from Fast DDS writers (joint_commands, \
-                     service requests; torque_command's 12 bytes arrive). Protect the topics' \
-                     submessages instead (metadata_protection_kind ENCRYPT, \
-                     data_protection_kind NONE): the payload is then encrypted with the \
-                     submessage (docs/security.md)",
+                    "governance protects payloads ({}): RustDDS 0.15.1 drops a received \
+                     payload whose length is not a multiple of 4 unless its writer padded it \
+                     (ROS 2 Jazzy's Fast DDS pads every sample; RustDDS writers, ros2-client \
+                     programs among them, do not). The node pads what it sends. Protect the \
+                     topics' submessages instead (metadata_protection_kind ENCRYPT, \
+                     data_protection_kind NONE) and every writer's payload arrives: it is \
+                     then encrypted with the submessage (docs/security.md)",
                     e.governance.data
                 );
             }

@@ -212,6 +212,12 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         }
     };
     let context = make_secure_context(domain_id, localhost_only, security.as_ref())?;
+    // RustDDS 0.15.1 readers drop an encrypted payload whose length is not
+    // a multiple of 4 (docs/security.md): where payloads are protected,
+    // every sample and response goes out padded, as Fast DDS 2.14 sends.
+    let pad = security
+        .as_ref()
+        .is_some_and(|e| e.governance.protects_payloads());
     let mut node = create_node(&context, &params, &names)?;
     let spinner = create("spinner", node.spinner())?;
     let spin_task = tokio::spawn(spinner.spin());
@@ -230,7 +236,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         let now = wall_ns();
         r.record(Topic::RobotDescription.index(), now, now, &description);
     }
-    if let Err(e) = ends.description.publish(description) {
+    if let Err(e) = ends.description.publish(Padded::new(description, pad)) {
         log::warn!("cannot publish the robot description: {e:?}");
     }
 
@@ -285,9 +291,10 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
             .filter(|s| s.direction == Direction::Out && s.enabled(&params.node, &params.rig))
             .map(|s| (s.name, ends.dds_names[&s.topic].clone()))
             .collect(),
+        pad,
     };
     let pub_task = outputs.run(out_rx);
-    let services = control_services(ends.services, &ctl_tx);
+    let services = control_services(ends.services, &ctl_tx, pad);
 
     // The loop: until a signal, or a task that ends.
     let work = async {
@@ -320,7 +327,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
 
 /// What the node takes down at the end, in the order it goes.
 struct Teardown {
-    description: ros2_client::Publisher<StringMsg>,
+    description: ros2_client::Publisher<Padded<StringMsg>>,
     control: std::sync::mpsc::Sender<Control>,
     ticker: std::thread::JoinHandle<()>,
     recorder: Option<Recorder>,
@@ -537,7 +544,7 @@ fn command_inputs(
 
 /// `~/reset`, `~/pause`, `~/inject_fault` and `~/clear_faults`, answered
 /// by the tick loop.
-async fn control_services(servers: Servers, ctl_tx: &std::sync::mpsc::Sender<Control>) {
+async fn control_services(servers: Servers, ctl_tx: &std::sync::mpsc::Sender<Control>, pad: bool) {
     let Servers {
         reset,
         pause,
@@ -555,12 +562,12 @@ async fn control_services(servers: Servers, ctl_tx: &std::sync::mpsc::Sender<Con
         },
     };
     let ctl_reset = ctl_tx.clone();
-    let reset_task = serve(reset, move |_req: TriggerRequest| {
+    let reset_task = serve(reset, pad, move |_req: TriggerRequest| {
         let tx = ctl_reset.clone();
         async move { answer(ask(&tx, Control::Reset).await, "reset to the initial state") }
     });
     let ctl_pause = ctl_tx.clone();
-    let pause_task = serve(pause, move |req: SetBoolRequest| {
+    let pause_task = serve(pause, pad, move |req: SetBoolRequest| {
         let tx = ctl_pause.clone();
         async move {
             let on = req.data;
@@ -569,7 +576,7 @@ async fn control_services(servers: Servers, ctl_tx: &std::sync::mpsc::Sender<Con
         }
     });
     let ctl_inject = ctl_tx.clone();
-    let inject_task = serve(inject, move |req: InjectFaultRequest| {
+    let inject_task = serve(inject, pad, move |req: InjectFaultRequest| {
         let tx = ctl_inject.clone();
         async move {
             // Checked here, so that a bad request changes nothing; a
@@ -600,7 +607,7 @@ async fn control_services(servers: Servers, ctl_tx: &std::sync::mpsc::Sender<Con
         }
     });
     let ctl_clear = ctl_tx.clone();
-    let clear_task = serve(clear, move |req: ClearFaultsRequest| {
+    let clear_task = serve(clear, pad, move |req: ClearFaultsRequest| {
         let tx = ctl_clear.clone();
         async move {
             let channel = match req.channel.as_str() {
@@ -634,10 +641,10 @@ async fn control_services(servers: Servers, ctl_tx: &std::sync::mpsc::Sender<Con
 
 /// The node's service servers.
 struct Servers {
-    reset: ros2_client::Server<TriggerRequest, TriggerResponse>,
-    pause: ros2_client::Server<SetBoolRequest, SetBoolResponse>,
-    inject: ros2_client::Server<InjectFaultRequest, InjectFaultResponse>,
-    clear: ros2_client::Server<ClearFaultsRequest, ClearFaultsResponse>,
+    reset: ros2_client::Server<TriggerRequest, Padded<TriggerResponse>>,
+    pause: ros2_client::Server<SetBoolRequest, Padded<SetBoolResponse>>,
+    inject: ros2_client::Server<InjectFaultRequest, Padded<InjectFaultResponse>>,
+    clear: ros2_client::Server<ClearFaultsRequest, Padded<ClearFaultsResponse>>,
 }
 
 /// A status line every 5 s, from the last diagnostics report.
@@ -691,15 +698,15 @@ struct Endpoints {
     dds_names: HashMap<Topic, String>,
     torque_command: TorqueSub,
     joint_commands: JointSub,
-    joint_states: ros2_client::Publisher<JointState>,
-    mechanism_state: ros2_client::Publisher<MechanismState>,
-    clock: Option<ros2_client::Publisher<Clock>>,
-    diagnostics: ros2_client::Publisher<DiagnosticArray>,
-    description: ros2_client::Publisher<StringMsg>,
-    tf: Option<ros2_client::Publisher<TFMessage>>,
-    markers: ros2_client::Publisher<MarkerArray>,
-    strain_gauge: Option<ros2_client::Publisher<StrainGauge>>,
-    rig_faults: ros2_client::Publisher<RigFault>,
+    joint_states: ros2_client::Publisher<Padded<JointState>>,
+    mechanism_state: ros2_client::Publisher<Padded<MechanismState>>,
+    clock: Option<ros2_client::Publisher<Padded<Clock>>>,
+    diagnostics: ros2_client::Publisher<Padded<DiagnosticArray>>,
+    description: ros2_client::Publisher<Padded<StringMsg>>,
+    tf: Option<ros2_client::Publisher<Padded<TFMessage>>>,
+    markers: ros2_client::Publisher<Padded<MarkerArray>>,
+    strain_gauge: Option<ros2_client::Publisher<Padded<StrainGauge>>>,
+    rig_faults: ros2_client::Publisher<Padded<RigFault>>,
     services: Servers,
     inject_name: String,
     clear_name: String,

@@ -12,7 +12,7 @@ use super::convert::{
 };
 use super::diagnostics::diagnostics;
 use super::msgs::{
-    Clock, DiagnosticArray, JointState, MarkerArray, MechanismState, RigFault, StrainGauge,
+    Clock, DiagnosticArray, JointState, MarkerArray, MechanismState, Padded, RigFault, StrainGauge,
     TFMessage, Time,
 };
 use super::recorder::{wall_ns, Recorder};
@@ -26,21 +26,21 @@ use crate::model::TorqueSource;
 /// until the tick loop's channel closes.
 pub struct Outputs {
     /// joint_states.
-    pub joint_states: ros2_client::Publisher<JointState>,
+    pub joint_states: ros2_client::Publisher<Padded<JointState>>,
     /// mechanism_state.
-    pub mechanism_state: ros2_client::Publisher<MechanismState>,
+    pub mechanism_state: ros2_client::Publisher<Padded<MechanismState>>,
     /// /clock, if `node.publish_clock`.
-    pub clock: Option<ros2_client::Publisher<Clock>>,
+    pub clock: Option<ros2_client::Publisher<Padded<Clock>>>,
     /// /tf, if `node.publish_tf`.
-    pub tf: Option<ros2_client::Publisher<TFMessage>>,
+    pub tf: Option<ros2_client::Publisher<Padded<TFMessage>>>,
     /// visualization_marker_array.
-    pub markers: ros2_client::Publisher<MarkerArray>,
+    pub markers: ros2_client::Publisher<Padded<MarkerArray>>,
     /// strain_gauge, if the rig has one.
-    pub strain_gauge: Option<ros2_client::Publisher<StrainGauge>>,
+    pub strain_gauge: Option<ros2_client::Publisher<Padded<StrainGauge>>>,
     /// rig_faults.
-    pub rig_faults: ros2_client::Publisher<RigFault>,
+    pub rig_faults: ros2_client::Publisher<Padded<RigFault>>,
     /// /diagnostics.
-    pub diagnostics: ros2_client::Publisher<DiagnosticArray>,
+    pub diagnostics: ros2_client::Publisher<Padded<DiagnosticArray>>,
     /// The pictures' state.
     pub visuals: Visuals,
     /// The Foxglove live view, if served.
@@ -63,6 +63,9 @@ pub struct Outputs {
     pub participant: DomainParticipant,
     /// The output topics' table names and DDS names.
     pub out_topics: Vec<(&'static str, String)>,
+    /// Pad each sample to a multiple of 4 bytes ([`Padded`]): where the
+    /// governance protects payloads.
+    pub pad: bool,
 }
 
 /// Publications a DDS writer refused, per topic of the table: a reliable
@@ -128,8 +131,10 @@ impl Outputs {
                     for e in &snap.faults {
                         let f = rig_fault(e);
                         self.record(Topic::RigFaults, wall_ns(), &f);
-                        self.refused
-                            .note(Topic::RigFaults, self.rig_faults.publish(f));
+                        self.refused.note(
+                            Topic::RigFaults,
+                            self.rig_faults.publish(Padded::new(f, self.pad)),
+                        );
                     }
                     let ms = mechanism_state(
                         st,
@@ -143,40 +148,52 @@ impl Outputs {
                         // A trip: the last good state again, with the
                         // trip's status and reason, on mechanism_state alone.
                         self.record(Topic::MechanismState, wall_ns(), &ms);
-                        self.refused
-                            .note(Topic::MechanismState, self.mechanism_state.publish(ms));
+                        self.refused.note(
+                            Topic::MechanismState,
+                            self.mechanism_state.publish(Padded::new(ms, self.pad)),
+                        );
                         continue;
                     }
                     let now = wall_ns();
                     if let Some(p) = &self.clock {
                         let c = Clock { clock: stamp };
                         self.record(Topic::Clock, now, &c);
-                        self.refused.note(Topic::Clock, p.publish(c));
+                        self.refused
+                            .note(Topic::Clock, p.publish(Padded::new(c, self.pad)));
                     }
                     // joint_states is the encoder's (none in a dropout).
                     if let Some(enc) = &snap.measurement.encoder {
                         let js = measured_joint_state(st, enc, stamp);
                         self.record(Topic::JointStates, now, &js);
-                        self.refused
-                            .note(Topic::JointStates, self.joint_states.publish(js));
+                        self.refused.note(
+                            Topic::JointStates,
+                            self.joint_states.publish(Padded::new(js, self.pad)),
+                        );
                     }
                     if let (Some(p), Some(g)) = (&self.strain_gauge, &snap.measurement.gauge) {
                         let m = strain_gauge(g, stamp);
                         self.record(Topic::StrainGauge, now, &m);
-                        self.refused.note(Topic::StrainGauge, p.publish(m));
+                        self.refused
+                            .note(Topic::StrainGauge, p.publish(Padded::new(m, self.pad)));
                     }
                     self.record(Topic::MechanismState, now, &ms);
-                    self.refused
-                        .note(Topic::MechanismState, self.mechanism_state.publish(ms));
+                    self.refused.note(
+                        Topic::MechanismState,
+                        self.mechanism_state.publish(Padded::new(ms, self.pad)),
+                    );
                     if let Some(p) = &self.tf {
                         let tf = self.visuals.tf(st, stamp);
                         self.record(Topic::Tf, now, &tf);
-                        self.refused.note(Topic::Tf, p.publish(tf));
+                        self.refused
+                            .note(Topic::Tf, p.publish(Padded::new(tf, self.pad)));
                     }
                     if self.visuals.due(st) {
                         let m = self.visuals.markers(st, stamp);
                         self.record(Topic::Markers, now, &m);
-                        self.refused.note(Topic::Markers, self.markers.publish(m));
+                        self.refused.note(
+                            Topic::Markers,
+                            self.markers.publish(Padded::new(m, self.pad)),
+                        );
                     }
                     if let Some(f) = &mut self.feed {
                         f.tick(st);
@@ -199,8 +216,10 @@ impl Outputs {
                         status,
                     );
                     self.record(Topic::Diagnostics, wall_ns(), &msg);
-                    self.refused
-                        .note(Topic::Diagnostics, self.diagnostics.publish(msg));
+                    self.refused.note(
+                        Topic::Diagnostics,
+                        self.diagnostics.publish(Padded::new(msg, self.pad)),
+                    );
                     if let Ok(mut l) = self.last.lock() {
                         *l = Some(*d);
                     }

@@ -141,6 +141,13 @@ pub struct Governance {
 }
 
 impl Governance {
+    /// Whether the topics' payloads are protected on their own
+    /// (data_protection_kind ENCRYPT or SIGN), the path on which RustDDS
+    /// 0.15.1 readers drop payloads whose length is not a multiple of 4.
+    pub fn protects_payloads(&self) -> bool {
+        self.data == "ENCRYPT" || self.data == "SIGN"
+    }
+
     /// One line for the log.
     pub fn summary(&self) -> String {
         format!(

@@ -7,14 +7,16 @@ use std::time::Duration;
 use futures::StreamExt;
 use ros2_client::{Message, Server};
 
+use super::msgs::Padded;
 use super::ticker::{Control, Reply};
 
 /// How long a service waits for the tick loop's answer.
 pub const ANSWER_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// Answers every request `server` receives with `handle`, until the
-/// request stream ends.
-pub async fn serve<Req, Resp, F, Fut>(server: Server<Req, Resp>, mut handle: F)
+/// request stream ends; each response padded to a multiple of 4 bytes
+/// where `pad` ([`Padded`]).
+pub async fn serve<Req, Resp, F, Fut>(server: Server<Req, Padded<Resp>>, pad: bool, mut handle: F)
 where
     Req: Message + Clone + 'static,
     Resp: Message + 'static,
@@ -25,7 +27,7 @@ where
     futures::pin_mut!(requests);
     while let Some(r) = requests.next().await {
         let Ok((id, request)) = r else { continue };
-        let response = handle(request).await;
+        let response = Padded::new(handle(request).await, pad);
         if let Err(e) = server.async_send_response(id, response).await {
             log::warn!("cannot send a service response: {e:?}");
         }

@@ -285,8 +285,15 @@ pub struct RustPeer {
 
 impl RustPeer {
     pub fn new(domain: u16, name: &str) -> Self {
+        Self::on(
+            flexcrank::ros::node::make_context(domain, false).unwrap(),
+            name,
+        )
+    }
+
+    /// A peer `/name` on `context` (a secure one, say).
+    pub fn on(context: ros2_client::Context, name: &str) -> Self {
         require_isolation();
-        let context = flexcrank::ros::node::make_context(domain, false).unwrap();
         let mut node = context
             .new_node(
                 ros2_client::NodeName::new("/", name).unwrap(),

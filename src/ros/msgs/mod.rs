@@ -12,7 +12,7 @@ mod std;
 mod strict;
 mod viz;
 
-pub use self::cdr::{decode, encode, CdrError, CDR_LE_HEADER};
+pub use self::cdr::{decode, encode, padding, CdrError, Padded, CDR_LE_HEADER};
 pub use self::flexcrank::*;
 pub use self::geometry::*;
 pub use self::std::*;
