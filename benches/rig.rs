@@ -1,9 +1,11 @@
 //! What the rig adds to a control tick, on config/hil.yaml's rig:
 //! `rig/measure` is a tick's reading (encoder with noise and delay, count
 //! velocity and its filter, the strain gauge's bending strain, bridge and
-//! ADC); `rig/motor_100_steps` is the motor's share of a 1-kHz tick (its
-//! lag, limits and friction at each of 100 solver steps). Their sum is the
-//! rig's cost per tick (target: at most 1 µs).
+//! ADC); `rig/motor_tick` is the motor's share of a 1-kHz tick (its lag,
+//! limits and friction at each of hil.yaml's solver steps of the tick,
+//! 10 at its 10⁻⁴ s; 100 before 0.6.0, when the bench was
+//! `rig/motor_100_steps`). Their sum is the rig's cost per tick (target:
+//! at most 1 µs).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use flexcrank::rig::{Actuator, Rig};
@@ -28,10 +30,10 @@ fn rig(c: &mut Criterion) {
     });
     let mut motor = Actuator::new(&hil.rig.actuator, sim.dt());
     let mut w = 20.0;
-    g.bench_function("motor_100_steps", |b| {
+    g.bench_function("motor_tick", |b| {
         b.iter(|| {
             let mut sum = 0.0;
-            for _ in 0..100 {
+            for _ in 0..per_tick {
                 w += 1e-3;
                 sum += motor.torque(black_box(0.3), || w);
             }

@@ -33,8 +33,16 @@ flexcrank:
     mesh:
       n_crank: 1                # "crank is represented by one beam finite element"
       n_rod: 2                  # "... the connecting rod by two finite elements"
-    dt: 1.0e-5                  # s; 420 steps per period of the first mode (238 Hz); the implicit
-                                #   integrator stays stable for the 34 kHz axial mode (omega*dt = 2.1)
+    dt: 1.0e-4                  # s; 10 steps a 1-ms tick, 42 per period of the first mode (238 Hz),
+                                #   chosen from the work-precision diagram (docs/performance-log.md):
+                                #   the largest divisor of 1 ms whose error against Exudyn's converged
+                                #   run stays within 0.5 % rms of mid_defl and 1e-3 rad in phi(2 s) on
+                                #   a converged mesh (n_rod 8: 0.36 %; 1/7 ms 0.50 %, 1/6 ms 0.70 %);
+                                #   on this mesh 0.34 %, phi 6e-5 rad. The paper's 1e-5 s: 0.02 % at n_rod 8
+    spectral_radius: 0.8        # generalized-alpha's rho_inf: the crank's 17.5-kHz mode, which a 1e-4-s
+                                #   step cannot resolve, decays by 0.8 a step instead of ringing (after a
+                                #   torque step Newmark's rho_inf = 1 leaves the crank acceleration 9x its
+                                #   signal in error, 0.8 leaves 7 %); the accuracy above is at 0.8
     formulation: coupled        # rigid and elastic motion together: the drive feels the rod
     initial:
       angle: 0.0                # rad, "zero initial conditions for crank angle

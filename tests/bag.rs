@@ -405,7 +405,8 @@ exit $rc"#;
     let a = next_where(&ms, Duration::from_secs(2), |_| true)
         .await
         .expect("states after the failure");
-    let b = next_where(&ms, Duration::from_secs(10), |m| m.step >= a.step + 20_000).await;
+    let later = a.step + 200 * default_steps_per_tick();
+    let b = next_where(&ms, Duration::from_secs(10), |m| m.step >= later).await;
     assert!(b.is_some(), "no state 200 ticks after step {}", a.step);
     peer.close().await;
 

@@ -774,4 +774,28 @@ fn stability_writes_the_map_and_names_the_unstable_speeds() {
         &out_s,
     ]);
     assert_failed(&o, 2, "must be positive");
+    // The map's step: a bad one refused; at the config's own 1e-4 s
+    // (hil.yaml's, asked for) the band at 280 rad/s is gone, which is why
+    // the default is at most 1e-5 s (engine.md, the stability map).
+    let at_280 = |dt: &str| {
+        flexcrank(&[
+            "stability",
+            "--config",
+            &cfg_s,
+            "--speed",
+            "280:280:1",
+            "--out",
+            &out_s,
+            "--dt",
+            dt,
+        ])
+    };
+    assert_failed(&at_280("0"), 2, "--dt");
+    let o = at_280("1e-4");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("stable at every speed"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
 }

@@ -362,10 +362,27 @@ fn work_balances_energy_and_dissipation() {
 
 /// Second order in Δt: the elastic state's error against a Δt = 6.25e-7 s
 /// reference, sampled every millisecond over 30 ms, falls by 4 (±10 %)
-/// each time Δt halves from 2e-5 s.
+/// each time Δt halves from 2e-5 s; for Newmark and for generalized-α at
+/// ρ∞ = 0.8 (each against its own reference: ρ∞ changes the rule, not the
+/// limit).
 #[test]
 fn converges_at_second_order_in_dt() {
-    let at = |dt: f64| run(&coupled(|r| r.dt = dt), 0.03, (1e-3 / dt).round() as u64);
+    for rho in [1.0, 0.8] {
+        converges_at_second_order_with(rho);
+    }
+}
+
+fn converges_at_second_order_with(rho: f64) {
+    let at = |dt: f64| {
+        run(
+            &coupled(|r| {
+                r.dt = dt;
+                r.spectral_radius = rho;
+            }),
+            0.03,
+            (1e-3 / dt).round() as u64,
+        )
+    };
     let reference = at(6.25e-7);
     let mut errors = Vec::new();
     for dt in [2e-5, 1e-5, 5e-6] {
@@ -385,10 +402,13 @@ fn converges_at_second_order_in_dt() {
             .fold(0.0, f64::max);
         errors.push(e);
     }
-    eprintln!("errors for dt = 2e-5, 1e-5, 5e-6: {errors:?}");
+    eprintln!("ρ∞ = {rho}: errors for dt = 2e-5, 1e-5, 5e-6: {errors:?}");
     for w in errors.windows(2) {
         let ratio = w[0] / w[1];
-        assert!((3.6..=4.4).contains(&ratio), "ratio {ratio}, {errors:?}");
+        assert!(
+            (3.6..=4.4).contains(&ratio),
+            "ρ∞ {rho}: ratio {ratio}, {errors:?}"
+        );
     }
 }
 
@@ -593,4 +613,58 @@ fn held_crank_reproduces_ked_slowly_and_each_term_shows_at_speed() {
         "  free crank: φ(1 s) differs from the held one by {:.3e} rad",
         free.last().unwrap().phi - 22.471654247214914
     );
+}
+
+/// Why config/hil.yaml damps numerically: a torque step from rest (0.5
+/// N·m, on the config's mechanism) excites every mode, and the crank's
+/// 17.5-kHz mode, which the config's 10⁻⁴-s step cannot resolve (ωΔt =
+/// 11), rings undamped under Newmark (ρ∞ = 1) in the crank acceleration a
+/// controller reads on mechanism_state: over 5–50 ms its RMS error
+/// against the converged run (Δt = 10⁻⁵ s) is 9 times the signal's own
+/// RMS (measured 2614 against 283 rad/s²). At the config's ρ∞ (0.8) it
+/// decays by 0.8 a step: 7 % of the signal (19.6 rad/s²). Bounds: above 3
+/// times the signal without damping, below 15 % with it.
+#[test]
+fn the_configs_spectral_radius_stops_the_crank_ringing_after_a_torque_step() {
+    use flexcrank::model::TorqueSource;
+    use flexcrank::ros::params::{Params, HIL_YAML};
+    let hil = Params::from_yaml(HIL_YAML, "flexcrank").unwrap().model;
+    let stepped = |dt: f64, rho: f64| {
+        let cfg = hil
+            .edited(|r| {
+                r.torque.source = TorqueSource::Law;
+                r.torque.mt0 = 0.5;
+                r.torque.mt1 = 0.0;
+                r.dt = dt;
+                r.spectral_radius = rho;
+            })
+            .unwrap();
+        // The crank acceleration every 1e-4 s for 50 ms.
+        let every = (1e-4 / dt).round() as u64;
+        run(&cfg, 0.05, every)
+            .iter()
+            .map(|s| s.alpha)
+            .collect::<Vec<f64>>()
+    };
+    let reference = stepped(1e-5, 1.0);
+    let error = |a: &[f64]| {
+        let d: Vec<f64> = a[50..]
+            .iter()
+            .zip(&reference[50..])
+            .map(|(x, y)| x - y)
+            .collect();
+        rms(&d)
+    };
+    let signal = rms(&reference[50..]);
+    let undamped = error(&stepped(hil.dt, 1.0));
+    let damped = error(&stepped(hil.dt, hil.spectral_radius));
+    eprintln!(
+        "crank acceleration over 5–50 ms after a torque step: signal RMS {signal:.1} rad/s²; \
+         error at Δt {:e} s, ρ∞ = 1: {undamped:.1}, ρ∞ = {}: {damped:.1}",
+        hil.dt, hil.spectral_radius
+    );
+    assert_eq!(reference.len(), 501);
+    assert!(hil.spectral_radius < 1.0);
+    assert!(undamped > 3.0 * signal, "{undamped} against {signal}");
+    assert!(damped < 0.15 * signal, "{damped} against {signal}");
 }

@@ -49,18 +49,32 @@ fn exudyn(args: &[&str]) -> String {
     std::fs::read_to_string(&csv).unwrap()
 }
 
-/// Every millisecond for 2 s.
+/// Every millisecond for 2 s, at n_rod = 8 and the paper's step.
 fn ours(formulation: FormulationKind) -> Vec<(f64, f64, f64)> {
+    ours_at(formulation, 8, 1e-5)
+}
+
+/// Every millisecond for 2 s, at `n_rod` and step `dt` (a divisor of
+/// 1 ms).
+fn ours_at(formulation: FormulationKind, n_rod: i64, dt: f64) -> Vec<(f64, f64, f64)> {
+    ours_with(formulation, n_rod, dt, 1.0)
+}
+
+/// As [`ours_at`], with generalized-α's ρ∞ `rho`.
+fn ours_with(formulation: FormulationKind, n_rod: i64, dt: f64, rho: f64) -> Vec<(f64, f64, f64)> {
     let cfg = ModelConfig::paper_max_stiffness()
         .edited(|r| {
-            r.mesh.n_rod = 8;
+            r.mesh.n_rod = n_rod;
             r.formulation = formulation;
+            r.dt = dt;
+            r.spectral_radius = rho;
         })
         .unwrap();
+    let per_ms = (1e-3 / dt).round() as u64;
     let mut sim = Simulator::new(&cfg).unwrap();
     let mut out = vec![(0.0, 0.0, 0.0)];
     for _ in 0..2000 {
-        let s = sim.advance(100, 0.0).unwrap();
+        let s = sim.advance(per_ms, 0.0).unwrap();
         out.push((s.time, s.phi, s.mid_defl));
     }
     out
@@ -112,6 +126,36 @@ fn coupled_is_closer_to_exudyn_than_ked() {
         assert!(3.0 * c < *k, "coupled {coupled:?} vs KED {ked:?}");
     }
     assert!(coupled[2] < 0.01 && coupled[3] < 0.03, "{coupled:?}");
+
+    // config/hil.yaml's and config/default.yaml's step and spectral
+    // radius, chosen from the work-precision diagram (issue #26): the
+    // error against this run within the issue's budget, 0.5 % of the peak
+    // in RMS and 1e-3 rad in φ(2 s), on the configs' own mesh (n_rod = 2)
+    // and, for the step's own error, on the converged one (n_rod = 8).
+    // Measured 0.34 % and 0.36 % RMS, 6e-5 and 1.6e-4 rad; Exudyn's own
+    // step error here is 0.005 % (against its run at 2.5e-6 s), so the
+    // budget is the configs'.
+    let hil =
+        flexcrank::ros::params::Params::from_yaml(flexcrank::ros::params::HIL_YAML, "flexcrank")
+            .unwrap();
+    let default = flexcrank::ros::params::Params::embedded_default();
+    assert_eq!(hil.model.dt, default.model.dt);
+    assert_eq!(hil.model.spectral_radius, default.model.spectral_radius);
+    assert_eq!(hil.model.mesh.n_rod, 2);
+    let (dt, rho) = (hil.model.dt, hil.model.spectral_radius);
+    for n_rod in [2, 8] {
+        let at = distance(
+            &ours_with(FormulationKind::Coupled, n_rod, dt, rho),
+            &reference,
+        );
+        eprintln!(
+            "  the configs' step {dt:e} s, ρ∞ {rho}, at n_rod = {n_rod}: RMS {:.3} %, max {:.3} %, |Δφ(2 s)| {:.1e} rad",
+            100.0 * at[2],
+            100.0 * at[3],
+            at[1]
+        );
+        assert!(at[2] <= 0.005 && at[1] <= 1e-3, "n_rod {n_rod}: {at:?}");
+    }
 }
 
 /// The saturated controller's case against the referee: a constant

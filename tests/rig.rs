@@ -65,6 +65,15 @@ fn run(domain: u16, rig: &str, args: &[&str], record: Option<&Path>) -> Run {
         file.to_str().unwrap().into(),
         "-p".into(),
         "node.lockstep:=true".into(),
+        // The paper's step, Newmark: the motor check below takes the speed
+        // at a step's start from the state's end to α's change within the
+        // step, 3 ppm of the limit at 10 µs. At hil.yaml's 100 µs it would
+        // be up to 1e-5 N·m (it grows as Δt²), and the check could no longer
+        // tell the start of the step from its end.
+        "-p".into(),
+        "dt:=1.0e-5".into(),
+        "-p".into(),
+        "spectral_radius:=1.0".into(),
     ]);
     let node_args: Vec<&str> = node_args.iter().map(String::as_str).collect();
     let mut node = start_node(domain, &node_args);
@@ -193,6 +202,7 @@ fn the_rig_measures_and_drives_as_configured() {
     // change within that step, which the rod's ringing makes up to ~1e-7
     // N·m here: 1e-6 is 3 ppm of the limit, far below any other effect);
     // off over [0.8, 0.9) s: no torque.
+    let (dt, bound) = (1e-5, 1e-6);
     for k in 1..=4i64 {
         let want = 0.3 * (1.0 - (-(k as f64) * T / 0.002).exp());
         let got = f(&r.states[&k][3]);
@@ -202,9 +212,9 @@ fn the_rig_measures_and_drives_as_configured() {
     for k in (30..=800i64).chain(931..1000) {
         let (w, tau) = (f(&r.states[&k][2]), f(&r.states[&k][3]));
         let alpha = f(&r.states[&k][7]);
-        let line = 0.3 * (1.0 - (w - alpha * 1e-5) / 100.0);
+        let line = 0.3 * (1.0 - (w - alpha * dt) / 100.0);
         assert!(
-            (tau - line).abs() < 1e-6,
+            (tau - line).abs() < bound,
             "tick {k}: {tau} against {line} at {w} rad/s"
         );
     }

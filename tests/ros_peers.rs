@@ -117,7 +117,7 @@ fn rclpy_sees_topics_services_and_parameters() {
     // Parameters as `ros2 param get` reads them (type 3 double, 2 integer, 4 string).
     let p = &out["params"];
     assert_eq!(p[0][0], 3);
-    assert_eq!(f(&p[0][1]), 1e-5);
+    assert_eq!(f(&p[0][1]), 1e-4, "dt");
     assert_eq!(p[1][0], 2);
     assert_eq!(p[1][2], 2);
     assert_eq!(p[2][3], "law_plus_command");
@@ -134,8 +134,14 @@ fn rclpy_sees_topics_services_and_parameters() {
     assert_eq!(out["resume"][0], true);
     assert!(out["resumed_clock_advanced"].as_bool().unwrap());
     assert_eq!(out["reset"][0], true);
-    assert!(out["step_before_reset"].as_u64().unwrap() > 100_000);
-    assert!(out["step_after_reset"].as_u64().unwrap() < 50_000, "{out}");
+    // In steps of the embedded default's: over 1 s of simulated time
+    // before, under 0.5 s after.
+    let per_second = 1000 * default_steps_per_tick();
+    assert!(out["step_before_reset"].as_u64().unwrap() > per_second);
+    assert!(
+        out["step_after_reset"].as_u64().unwrap() < per_second / 2,
+        "{out}"
+    );
 }
 
 /// The HIL use: a PI speed controller in rclpy closes the loop through

@@ -82,7 +82,8 @@ async fn call_reset(peer: &mut RustPeer) -> TriggerResponse {
     .expect("reply")
 }
 
-/// Lockstep: each command advances exactly one control period (100 steps)
+/// Lockstep: each command advances exactly one control period (hil.yaml's
+/// steps per tick)
 /// and is applied as sent; cycles per second are printed for the record.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
@@ -118,7 +119,11 @@ async fn lockstep_advances_one_period_per_command() {
             "the command of this cycle is applied"
         );
         if let Some(prev) = step {
-            assert_eq!(m.step, prev + 100, "exactly one control period per command");
+            assert_eq!(
+                m.step,
+                prev + hil_steps_per_tick(),
+                "exactly one control period per command"
+            );
         }
         step = Some(m.step);
         cycles += 1;
@@ -127,7 +132,7 @@ async fn lockstep_advances_one_period_per_command() {
         "lockstep with a ros2-client controller: {:.0} cycles/s",
         f64::from(cycles) / t0.elapsed().as_secs_f64()
     );
-    assert!(first.step >= 100);
+    assert!(first.step >= hil_steps_per_tick());
     // No extra state without a command: two diagnostics reports later (a
     // second of the node's time at least), none has arrived.
     let diag = peer.diagnostics();
@@ -756,7 +761,11 @@ async fn saturated_controller_trips_at_the_models_edge() {
         .await
         .expect("a state after the reset");
     assert_eq!(m.solver_status, MechanismState::STATUS_RUNNING);
-    assert_eq!(m.step, 100, "one tick from the initial state");
+    assert_eq!(
+        m.step,
+        hil_steps_per_tick(),
+        "one tick from the initial state"
+    );
     peer.close().await;
     let (code, _) = stop_in_async(&mut node, libc::SIGTERM);
     assert_eq!(code, Some(0), "{}", node.stderr());

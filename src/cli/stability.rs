@@ -21,7 +21,10 @@ use super::{load_params, BadInput};
 /// vibration that grows by |μ| every revolution. Writes into DIR:
 /// stability.csv (one row per speed and slider mass), stability.{png,svg}
 /// (the largest |μ| over speed, or the map over speed and slider mass,
-/// unstable regions shaded) and prints the unstable regions.
+/// unstable regions shaded) and prints the unstable regions. The map
+/// runs Newmark (no numerical damping) at a step of at most 1e-5 s,
+/// whatever FILE's: its bands are narrow, and a coarse step's period
+/// error moves them.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Mechanism config (ROS 2 parameter file).
@@ -36,7 +39,16 @@ pub struct Args {
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR", default_value = "stability")]
     out: PathBuf,
+    /// The map's solver step, s (default: FILE's dt, at most 1e-5 s: on
+    /// config/hil.yaml's mechanism with a 1.2-kg slider the band at 280
+    /// rad/s has |μ| 1.11 at 1e-5 s, 1.03 at 5e-5 s, and is gone at the
+    /// config's 1e-4 s).
+    #[arg(long, value_name = "SECONDS")]
+    dt: Option<f64>,
 }
+
+/// The map's default step ceiling, s.
+const MAP_STEP: f64 = 1e-5;
 
 /// N points from A to B, both included (`A:B:N`; N = 1 is A alone).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,15 +120,29 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(bad) = masses.iter().find(|m| **m < 0.0) {
         return Err(BadInput(format!("--slider-mass: {bad} kg must not be negative")).into());
     }
+    let step = a.dt.unwrap_or(params.model.dt.min(MAP_STEP));
+    if !(step.is_finite() && step > 0.0) {
+        return Err(BadInput(format!("--dt: {step} s must be a positive step")).into());
+    }
     let configs: Vec<ModelConfig> = masses
         .iter()
         .map(|&m| {
             params
                 .model
-                .edited(|r| r.slider.mass = m)
-                .map_err(|e| BadInput(format!("--slider-mass {m}: {e}")))
+                .edited(|r| {
+                    r.slider.mass = m;
+                    r.dt = step;
+                    r.spectral_radius = 1.0;
+                })
+                .map_err(|e| BadInput(format!("--slider-mass {m}, --dt {step}: {e}")))
         })
         .collect::<Result<_, _>>()?;
+    if step != params.model.dt || params.model.spectral_radius != 1.0 {
+        eprintln!(
+            "flexcrank: the map runs Newmark at a step of {step:e} s (the config: {:e} s, spectral radius {})",
+            params.model.dt, params.model.spectral_radius
+        );
+    }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create output directory {}", a.out.display()))?;
 

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::fem::beam::BeamProps;
 use crate::fem::system::Rayleigh;
 use crate::mechanism::TorqueLaw;
+use crate::solver::newmark::Newmark;
 
 /// A value that breaks a physical or numerical rule, with the key at fault.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -219,6 +220,13 @@ pub struct RawModel {
     pub mesh: MeshConfig,
     /// Solver time step, s.
     pub dt: f64,
+    /// The elastic integrator's spectral radius at infinite frequency,
+    /// ρ∞ of generalized-α (Chung–Hulbert, in Arnold and Brüls' Newmark
+    /// form): 1 (the default) is Newmark's average acceleration, no
+    /// numerical damping; below 1, modes far above what the step resolves
+    /// decay by ρ∞ a step, and the rule stays second order.
+    #[serde(default = "newmark_radius")]
+    pub spectral_radius: f64,
     /// Initial crank state.
     #[serde(default)]
     pub initial: InitialConfig,
@@ -228,6 +236,11 @@ pub struct RawModel {
     /// Friction and load.
     #[serde(default)]
     pub load: LoadConfig,
+}
+
+/// `spectral_radius`'s default: Newmark's average acceleration.
+fn newmark_radius() -> f64 {
+    1.0
 }
 
 /// A checked [`RawModel`] (see the module documentation).
@@ -337,6 +350,13 @@ impl TryFrom<RawModel> for ModelConfig {
                 "must be at most 0.01 s (the rigid motion's RK4 and the elastic response need small steps)",
             ));
         }
+        if !(0.0..=1.0).contains(&raw.spectral_radius) {
+            return Err(invalid(
+                "spectral_radius",
+                raw.spectral_radius,
+                "must be from 0 to 1 (1: Newmark's average acceleration, no numerical damping)",
+            ));
+        }
         finite("initial.angle", raw.initial.angle)?;
         finite("initial.speed", raw.initial.speed)?;
         non_negative("load.crank_viscous", raw.load.crank_viscous)?;
@@ -409,6 +429,7 @@ impl ModelConfig {
                 n_rod: 2,
             },
             dt: paper::DT,
+            spectral_radius: 1.0,
             initial: InitialConfig::default(),
             formulation: FormulationKind::Ked,
             load: LoadConfig::default(),
@@ -463,6 +484,12 @@ impl ModelConfig {
         0.01 * self.raw.rod.length
     }
 
+    /// The elastic integrator's rule: generalized-α at `spectral_radius`
+    /// (Newmark's average acceleration at 1).
+    pub fn scheme(&self) -> Newmark {
+        Newmark::generalized_alpha(self.raw.spectral_radius)
+    }
+
     /// Rayleigh damping.
     pub fn rayleigh(&self) -> Rayleigh {
         Rayleigh {
@@ -510,7 +537,7 @@ mod tests {
     fn impossible_values_name_their_key() {
         let base = ModelConfig::paper_max_stiffness();
         type Edit = fn(&mut RawModel);
-        let cases: [(Edit, &str); 13] = [
+        let cases: [(Edit, &str); 16] = [
             (|r| r.crank.length = -0.1, "crank.length"),
             (|r| r.rod.area = 0.0, "rod.area"),
             (|r| r.rod.youngs_modulus = f64::NAN, "rod.youngs_modulus"),
@@ -520,6 +547,9 @@ mod tests {
             (|r| r.mesh.n_crank = 0, "mesh.n_crank"),
             (|r| r.dt = 0.0, "dt"),
             (|r| r.dt = -1e-5, "dt"),
+            (|r| r.spectral_radius = 1.5, "spectral_radius"),
+            (|r| r.spectral_radius = -0.1, "spectral_radius"),
+            (|r| r.spectral_radius = f64::NAN, "spectral_radius"),
             (|r| r.damping.beta = -1.0, "damping.beta"),
             (|r| r.slider.mass = -0.2, "slider.mass"),
             (|r| r.load.crank_viscous = -1e-3, "load.crank_viscous"),

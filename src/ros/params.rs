@@ -591,7 +591,7 @@ mod tests {
         assert_eq!(max.node, NodeConfig::new(RawNode::default(), 1e-5).unwrap());
         let d = Params::embedded_default();
         assert_eq!(d.model.torque.source, TorqueSource::LawPlusCommand);
-        assert_eq!(d.node.steps_per_tick(), 100);
+        assert_eq!(d.node.steps_per_tick(), 10);
         let hil = Params::from_yaml(HIL_YAML, "flexcrank").unwrap();
         assert_eq!(hil.model.torque.source, TorqueSource::Command);
     }
@@ -760,7 +760,8 @@ mod tests {
             Some(ParameterValue::String("law_plus_command".into()))
         );
         assert_eq!(get("node.lockstep"), Some(ParameterValue::Boolean(false)));
-        assert_eq!(get("dt"), Some(ParameterValue::Double(1e-5)));
+        assert_eq!(get("dt"), Some(ParameterValue::Double(1e-4)));
+        assert_eq!(get("spectral_radius"), Some(ParameterValue::Double(0.8)));
         assert_eq!(
             get("formulation"),
             Some(ParameterValue::String("coupled".into()))
@@ -805,6 +806,6 @@ mod tests {
             Some(ParameterValue::Boolean(false))
         );
         assert_eq!(get("node.ack_window"), Some(ParameterValue::Double(60.0)));
-        assert_eq!(p.len(), 64);
+        assert_eq!(p.len(), 65);
     }
 }

@@ -234,14 +234,20 @@ mod tests {
         (sim, v)
     }
 
+    /// The embedded default's solver steps per 1-kHz tick.
+    fn p_steps() -> u64 {
+        Params::embedded_default().node.steps_per_tick()
+    }
+
     /// 30 Hz of pictures from 1 kHz ticks: 30 in a simulated second (the
     /// first at t = 0), and none twice for the same k; a reset starts over.
     #[test]
     fn pictures_at_the_visual_rate_in_simulated_time() {
         let (mut sim, mut v) = visuals(30.0);
         let mut sent = usize::from(v.due(sim.state()));
+        let per_tick = p_steps();
         for _ in 0..999 {
-            let st = sim.advance(100, 0.0).unwrap();
+            let st = sim.advance(per_tick, 0.0).unwrap();
             sent += usize::from(v.due(st));
         }
         assert_eq!(sent, 30);

@@ -1,4 +1,5 @@
-//! Newmark time integration of M(t) ẍ + C(t) ẋ + K(t) x = f(t).
+//! Newmark time integration of M(t) ẍ + C(t) ẋ + K(t) x = f(t), with
+//! generalized-α's numerical damping as an option.
 //!
 //! With Rayleigh damping C = α_R M + β_R K (eq. 7 is α_R = 0) and the
 //! Newmark parameters γ, β, one step from tₙ to tₙ₊₁ = tₙ + Δt is
@@ -6,7 +7,7 @@
 //! ```text
 //! x̃ = xₙ + Δt vₙ + (½ − β) Δt² aₙ            (predictors)
 //! ṽ = vₙ + (1 − γ) Δt aₙ
-//! [(1 + γΔt α_R) M + (γΔt β_R + βΔt²) K] aₙ₊₁ = f − α_R M ṽ − K (β_R ṽ + x̃)
+//! [(1 + γΔt α_R) M + (γΔt β_R + βΔt²) K] aₙₙ₊₁ = f − α_R M ṽ − K (β_R ṽ + x̃)
 //! xₙ₊₁ = x̃ + β Δt² aₙ₊₁,   vₙ₊₁ = ṽ + γ Δt aₙ₊₁
 //! ```
 //!
@@ -17,17 +18,39 @@
 //! bounded and the physical damping is Rayleigh's alone.
 //! The effective matrix is symmetric positive definite and banded; it is
 //! factorised every step because M and K follow the configuration.
+//!
+//! **Generalized-α** (Chung and Hulbert 1993, in the Newmark form of
+//! Arnold and Brüls 2007, as Exudyn's solver has it). Equilibrium holds
+//! at tₙ₊₁ with the true acceleration ẍₙ₊₁, and the Newmark update above
+//! runs on an algorithmic acceleration a instead:
+//!
+//! ```text
+//! (1 − α_m) aₙ₊₁ + α_m aₙ = (1 − α_f) ẍₙ₊₁ + α_f ẍₙ,   a₀ = ẍ₀
+//! α_m = (2ρ∞ − 1)/(ρ∞ + 1),  α_f = ρ∞/(ρ∞ + 1),  γ = ½ + α_f − α_m,  β = ¼(γ + ½)²
+//! ```
+//!
+//! So xₙ₊₁ = x̂ + β′Δt² ẍₙ₊₁ and vₙ₊₁ = v̂ + γ′Δt ẍₙ₊₁, with β′ = βr,
+//! γ′ = γr, r = (1 − α_f)/(1 − α_m), and x̂, v̂ the predictors plus
+//! βΔt² and γΔt times (α_f ẍₙ − α_m aₙ)/(1 − α_m): the same solve with
+//! β′, γ′ in the matrix. Second order for every ρ∞ in [0, 1]; the
+//! amplification's spectral radius tends to ρ∞ as ωΔt → ∞ and to 1 as
+//! ωΔt → 0. At ρ∞ = 1 (α_m = α_f = ½) a stays ẍ and the rule is the
+//! average-acceleration one, computed as above, bit for bit.
 
 use crate::fem::band::{NotPositiveDefinite, SymBand};
 use crate::fem::system::{LinearSystem, Rayleigh};
 
-/// Newmark parameters.
+/// Newmark parameters, and generalized-α's weights.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Newmark {
     /// γ.
     pub gamma: f64,
     /// β.
     pub beta: f64,
+    /// α_m, the algorithmic acceleration's weight of the old step.
+    pub alpha_m: f64,
+    /// α_f, the true acceleration's weight of the old step.
+    pub alpha_f: f64,
 }
 
 impl Newmark {
@@ -35,7 +58,66 @@ impl Newmark {
     pub const AVERAGE_ACCELERATION: Newmark = Newmark {
         gamma: 0.5,
         beta: 0.25,
+        alpha_m: 0.5,
+        alpha_f: 0.5,
     };
+
+    /// Generalized-α of spectral radius `rho_inf` at infinite frequency
+    /// (0 to 1, clamped): second order, with the least low-frequency
+    /// damping for that high-frequency damping. 1 is
+    /// [`Newmark::AVERAGE_ACCELERATION`] exactly.
+    pub fn generalized_alpha(rho_inf: f64) -> Self {
+        let rho = if rho_inf.is_nan() {
+            1.0
+        } else {
+            rho_inf.clamp(0.0, 1.0)
+        };
+        if rho == 1.0 {
+            return Self::AVERAGE_ACCELERATION;
+        }
+        let alpha_m = (2.0 * rho - 1.0) / (rho + 1.0);
+        let alpha_f = rho / (rho + 1.0);
+        let gamma = 0.5 + alpha_f - alpha_m;
+        Newmark {
+            gamma,
+            beta: 0.25 * (gamma + 0.5) * (gamma + 0.5),
+            alpha_m,
+            alpha_f,
+        }
+    }
+
+    /// Whether the algorithmic acceleration is the true one (α_m = α_f):
+    /// plain Newmark.
+    pub fn is_plain(&self) -> bool {
+        self.alpha_m == self.alpha_f
+    }
+
+    /// r = (1 − α_f)/(1 − α_m): ∂aₙ₊₁/∂ẍₙ₊₁.
+    pub fn ratio(&self) -> f64 {
+        if self.is_plain() {
+            1.0
+        } else {
+            (1.0 - self.alpha_f) / (1.0 - self.alpha_m)
+        }
+    }
+
+    /// (β′Δt², γ′Δt): ∂xₙ₊₁/∂ẍₙ₊₁ and ∂vₙ₊₁/∂ẍₙ₊₁ at step `dt`.
+    pub fn gains(&self, dt: f64) -> (f64, f64) {
+        let r = self.ratio();
+        (self.beta * dt * dt * r, self.gamma * dt * r)
+    }
+
+    /// The old step's share of aₙ₊₁, (α_f ẍₙ − α_m aₙ)/(1 − α_m), for one
+    /// coordinate (0 where plain).
+    pub fn carried(&self, acc: f64, alg: f64) -> f64 {
+        (self.alpha_f * acc - self.alpha_m * alg) / (1.0 - self.alpha_m)
+    }
+
+    /// aₙ₊₁ from the new true acceleration `acc_new`, the old one `acc`
+    /// and the old algorithmic one `alg`.
+    pub fn algorithmic(&self, acc_new: f64, acc: f64, alg: f64) -> f64 {
+        self.ratio() * acc_new + self.carried(acc, alg)
+    }
 }
 
 /// Integrator state (x, v, a) and its workspace.
@@ -49,6 +131,8 @@ pub struct NewmarkIntegrator {
     xn: Vec<f64>,
     vn: Vec<f64>,
     an: Vec<f64>,
+    /// Generalized-α's algorithmic acceleration (unused where plain).
+    alg: Vec<f64>,
     s: SymBand,
 }
 
@@ -65,6 +149,7 @@ impl NewmarkIntegrator {
             xn: vec![0.0; n],
             vn: vec![0.0; n],
             an: vec![0.0; n],
+            alg: vec![0.0; n],
             s: SymBand::new(n, b),
         }
     }
@@ -82,6 +167,16 @@ impl NewmarkIntegrator {
     /// Accelerations.
     pub fn a(&self) -> &[f64] {
         &self.a
+    }
+
+    /// Generalized-α's algorithmic accelerations (the accelerations where
+    /// plain).
+    pub fn algorithmic(&self) -> &[f64] {
+        if self.scheme.is_plain() {
+            &self.a
+        } else {
+            &self.alg
+        }
     }
 
     /// The damping.
@@ -107,6 +202,7 @@ impl NewmarkIntegrator {
         self.s.factorize()?;
         self.s.solve_in_place(&mut self.an);
         self.a.copy_from_slice(&self.an);
+        self.alg.copy_from_slice(&self.an);
         Ok(())
     }
 
@@ -118,37 +214,50 @@ impl NewmarkIntegrator {
     /// factorised, [`StepFailure::NonFinite`] if the new state has a NaN or
     /// infinite entry (index of the first one).
     pub fn step(&mut self, dt: f64, sys: &impl LinearSystem) -> Result<(), StepFailure> {
-        let Newmark { gamma, beta } = self.scheme;
+        let Newmark { gamma, beta, .. } = self.scheme;
         let Rayleigh {
             alpha: ar,
             beta: br,
         } = self.damping;
         let dt2 = dt * dt;
-        // Predictors x̃, ṽ into xn, vn.
+        let plain = self.scheme.is_plain();
+        // Predictors x̃, ṽ into xn, vn (generalized-α: x̂, v̂, from the
+        // algorithmic acceleration).
         let (cx, cv) = ((0.5 - beta) * dt2, (1.0 - gamma) * dt);
-        for ((((xn, vn), &x), &v), &a) in self
-            .xn
-            .iter_mut()
-            .zip(&mut self.vn)
-            .zip(&self.x)
-            .zip(&self.v)
-            .zip(&self.a)
-        {
-            *xn = x + dt * v + cx * a;
-            *vn = v + cv * a;
+        if plain {
+            for ((((xn, vn), &x), &v), &a) in self
+                .xn
+                .iter_mut()
+                .zip(&mut self.vn)
+                .zip(&self.x)
+                .zip(&self.v)
+                .zip(&self.a)
+            {
+                *xn = x + dt * v + cx * a;
+                *vn = v + cv * a;
+            }
+        } else {
+            let sc = self.scheme;
+            let (bo, go) = (beta * dt2, gamma * dt);
+            for (i, (xn, vn)) in self.xn.iter_mut().zip(&mut self.vn).enumerate() {
+                let (a, g) = (self.alg[i], sc.carried(self.a[i], self.alg[i]));
+                *xn = self.x[i] + dt * self.v[i] + cx * a + bo * g;
+                *vn = self.v[i] + cv * a + go * g;
+            }
         }
+        // The gains of ẍₙ₊₁ in xₙ₊₁ and vₙ₊₁: βΔt², γΔt where plain.
+        let (bx, gv) = if plain {
+            (beta * dt2, gamma * dt)
+        } else {
+            self.scheme.gains(dt)
+        };
         // rhs = f − α M ṽ − K (β ṽ + x̃), built in an.
         sys.residual(&self.xn, &self.vn, self.damping, &mut self.an);
-        sys.effective_matrix(
-            1.0 + gamma * dt * ar,
-            gamma * dt * br + beta * dt2,
-            &mut self.s,
-        );
+        sys.effective_matrix(1.0 + gv * ar, gv * br + bx, &mut self.s);
         self.s
             .factorize()
             .map_err(StepFailure::NotPositiveDefinite)?;
         self.s.solve_in_place(&mut self.an);
-        let (bx, gv) = (beta * dt2, gamma * dt);
         let mut finite = true;
         for ((xn, vn), &an) in self.xn.iter_mut().zip(&mut self.vn).zip(&self.an) {
             *xn += bx * an;
@@ -162,6 +271,12 @@ impl NewmarkIntegrator {
                 })
                 .unwrap_or(0);
             return Err(StepFailure::NonFinite { index });
+        }
+        if !plain {
+            let sc = self.scheme;
+            for ((alg, &a), &an) in self.alg.iter_mut().zip(&self.a).zip(&self.an) {
+                *alg = sc.algorithmic(an, a, *alg);
+            }
         }
         std::mem::swap(&mut self.x, &mut self.xn);
         std::mem::swap(&mut self.v, &mut self.vn);
@@ -202,9 +317,16 @@ mod tests {
     /// Damped oscillator m ẍ + c ẋ + k x = F sin Ωt from rest, against its
     /// closed-form solution (steady state plus the homogeneous part that
     /// matches x(0) = ẋ(0) = 0). The error must fall as Δt²: the ratio of
-    /// errors for Δt and Δt/2 is 4 within 10 %.
+    /// errors for Δt and Δt/2 is 4 within 10 %, for Newmark and for
+    /// generalized-α at ρ∞ = 0.8, 0.5 and 0.
     #[test]
     fn damped_oscillator_converges_at_second_order() {
+        for rho in [1.0, 0.8, 0.5, 0.0] {
+            damped_oscillator_at(Newmark::generalized_alpha(rho));
+        }
+    }
+
+    fn damped_oscillator_at(scheme: Newmark) {
         let (m, k) = (2.0, 800.0);
         let damping = Rayleigh {
             alpha: 0.5,
@@ -232,7 +354,7 @@ mod tests {
         for steps in [500usize, 1000, 2000, 4000] {
             let dt = t_end / steps as f64;
             let (mm, kk) = (one_dof(m), one_dof(k));
-            let mut it = NewmarkIntegrator::new(1, 0, Newmark::AVERAGE_ACCELERATION, damping);
+            let mut it = NewmarkIntegrator::new(1, 0, scheme, damping);
             it.start(&sys(&mm, &kk, &[0.0]), &[0.0], &[0.0]).unwrap();
             let mut err: f64 = 0.0;
             for n in 1..=steps {
@@ -247,11 +369,110 @@ mod tests {
             let ratio = w[0] / w[1];
             assert!(
                 (3.6..=4.4).contains(&ratio),
-                "ratio {ratio}, errors {errors:?}"
+                "{scheme:?}: ratio {ratio}, errors {errors:?}"
             );
         }
-        // Absolute size: trapezoidal phase error ≈ (ωΔt)²/12 per radian.
-        assert!(errors[3] < 1e-3 * amp.max(xp0.abs()) + 1e-6);
+        // Absolute size: trapezoidal phase error ≈ (ωΔt)²/12 per radian;
+        // generalized-α's error constant is larger (its period error grows
+        // as ρ∞ falls), within 4 times here.
+        let bound = if scheme.is_plain() { 1e-3 } else { 4e-3 };
+        assert!(
+            errors[3] < bound * amp.max(xp0.abs()) + 1e-6,
+            "{scheme:?}: {errors:?}"
+        );
+    }
+
+    /// Chung and Hulbert's weights: ρ∞ = 1 is the average-acceleration
+    /// rule exactly; below, γ = ½ + α_f − α_m (second order) and β = ¼(γ
+    /// + ½)², e.g. ρ∞ = 0.8: α_m = 1/3, α_f = 4/9.
+    #[test]
+    fn generalized_alpha_weights() {
+        assert_eq!(
+            Newmark::generalized_alpha(1.0),
+            Newmark::AVERAGE_ACCELERATION
+        );
+        assert!(Newmark::AVERAGE_ACCELERATION.is_plain());
+        let g = Newmark::generalized_alpha(0.8);
+        assert!(!g.is_plain());
+        assert!((g.alpha_m - 1.0 / 3.0).abs() < 1e-15);
+        assert!((g.alpha_f - 4.0 / 9.0).abs() < 1e-15);
+        assert!((g.gamma - (0.5 + 4.0 / 9.0 - 1.0 / 3.0)).abs() < 1e-15);
+        assert!((g.beta - 0.25 * (g.gamma + 0.5).powi(2)).abs() < 1e-15);
+        let z = Newmark::generalized_alpha(0.0);
+        assert_eq!(
+            (z.alpha_m, z.alpha_f, z.gamma, z.beta),
+            (-1.0, 0.0, 1.5, 1.0)
+        );
+    }
+
+    /// The step's amplification for ẍ = −ω²x against the textbook
+    /// recurrence. The integrator's map of (x, v, a) over a step, taken
+    /// from three steps of its own (a linear map: S₁ S₀⁻¹), equals
+    /// A = A₁⁻¹A₀ of the recurrence written out (equilibrium at tₙ₊₁, the
+    /// Newmark update on the algorithmic acceleration, its definition) to
+    /// 1e-9, at ωΔt from 0.1 to 1000. The recurrence's spectral radius
+    /// then is ρ∞ as ωΔt → ∞ (at 10⁹, within 2e-3: the limit's triple
+    /// root splits as (ωΔt)^(−1/3)) and 1 − O((ωΔt)⁴) as ωΔt → 0 (at
+    /// 0.01, within 1e-7 of 1): the low modes kept, the high ones damped
+    /// by ρ∞ a step.
+    #[test]
+    fn high_frequencies_decay_by_the_spectral_radius() {
+        use nalgebra::Matrix3;
+        let recurrence = |sc: Newmark, wh: f64| -> Matrix3<f64> {
+            // Units with Δt = 1: ω = ωΔt.
+            let w2 = wh * wh;
+            let (g, b, am, af) = (sc.gamma, sc.beta, sc.alpha_m, sc.alpha_f);
+            let a1 = Matrix3::new(1.0, 0.0, -b, 0.0, 1.0, -g, w2 * (1.0 - af), 0.0, 1.0 - am);
+            let a0 = Matrix3::new(1.0, 1.0, 0.5 - b, 0.0, 1.0, 1.0 - g, -w2 * af, 0.0, -am);
+            a1.try_inverse().unwrap() * a0
+        };
+        let radius = |a: &Matrix3<f64>| {
+            a.complex_eigenvalues()
+                .iter()
+                .map(|z| z.norm())
+                .fold(0.0, f64::max)
+        };
+        let damping = Rayleigh {
+            alpha: 0.0,
+            beta: 0.0,
+        };
+        for rho in [0.0, 0.5, 0.8] {
+            let sc = Newmark::generalized_alpha(rho);
+            for wh in [0.1, 1.0, 10.0, 1000.0] {
+                let (m, k) = (one_dof(1.0), one_dof(wh * wh));
+                let mut it = NewmarkIntegrator::new(1, 0, sc, damping);
+                it.start(&sys(&m, &k, &[0.0]), &[1.0], &[0.3]).unwrap();
+                let mut cols = Vec::new();
+                for _ in 0..4 {
+                    cols.push([it.x()[0], it.v()[0], it.algorithmic()[0]]);
+                    it.step(1.0, &sys(&m, &k, &[0.0])).unwrap();
+                }
+                let mat = |c: &[[f64; 3]]| Matrix3::from_fn(|i, j| c[j][i]);
+                let measured = mat(&cols[1..4]) * mat(&cols[0..3]).try_inverse().unwrap();
+                let expected = recurrence(sc, wh);
+                let scale = expected.abs().max();
+                assert!(
+                    (measured - expected).abs().max() <= 1e-9 * scale,
+                    "ρ∞ {rho}, ωΔt {wh}: {measured} against {expected}"
+                );
+            }
+            let far = radius(&recurrence(sc, 1e9));
+            assert!(
+                (far - rho).abs() < 2e-3,
+                "ρ∞ {rho}: radius {far} at ωΔt 1e9"
+            );
+            let near = radius(&recurrence(sc, 0.01));
+            assert!(
+                (1.0 - near).abs() < 1e-7,
+                "ρ∞ {rho}: radius {near} at ωΔt 0.01"
+            );
+        }
+        // Newmark: radius 1 at every frequency (at 1e9 the eigenvalues of
+        // the ill-conditioned recurrence lose 1e-5 to rounding).
+        for wh in [0.01, 1.0, 1000.0] {
+            let plain = radius(&recurrence(Newmark::AVERAGE_ACCELERATION, wh));
+            assert!((plain - 1.0).abs() < 1e-9, "ωΔt {wh}: {plain}");
+        }
     }
 
     /// Energy bookkeeping for a two-DOF damped system driven by a force and

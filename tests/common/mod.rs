@@ -444,6 +444,21 @@ pub fn diag_value(d: &flexcrank::ros::msgs::DiagnosticArray, key: &str) -> Strin
 /// ideal (tests/data/ideal-rig.yaml, for tests of the node's own
 /// handling of commands and states): `node --config hil.yaml`, then
 /// `flags`, then `--ros-args --params-file ideal-rig.yaml` and `ros_args`.
+/// Solver steps per tick of config/hil.yaml.
+pub fn hil_steps_per_tick() -> u64 {
+    flexcrank::ros::params::Params::from_yaml(flexcrank::ros::params::HIL_YAML, "flexcrank")
+        .unwrap()
+        .node
+        .steps_per_tick()
+}
+
+/// Solver steps per tick of the embedded default (config/default.yaml).
+pub fn default_steps_per_tick() -> u64 {
+    flexcrank::ros::params::Params::embedded_default()
+        .node
+        .steps_per_tick()
+}
+
 pub fn hil_ideal_args(flags: &[&str], ros_args: &[&str]) -> Vec<String> {
     let hil = repo().join("config/hil.yaml");
     let ideal = repo().join("tests/data/ideal-rig.yaml");

@@ -181,6 +181,8 @@ pub struct Coupled {
     zdd: Vec<f64>,
     zdd_prev: Vec<f64>,
     zdd_prev2: Vec<f64>,
+    /// Generalized-α's algorithmic accelerations (unused where plain).
+    zalg: Vec<f64>,
     /// The part of Newton's start that learns a ringing mode.
     ringing: Ringing,
     zt: Vec<f64>,

@@ -96,7 +96,8 @@ impl Coupled {
     /// Newton's correction Δz̈ = −J⁻¹ res (in `res`), with the matrix of
     /// the module documentation at the hub geometry `hub`.
     pub(super) fn correct(&mut self, hub: &Hub) -> Result<(), NotPositiveDefinite> {
-        let gdt = self.scheme.gamma * self.dt;
+        // ∂ż/∂z̈: γΔt (generalized-α: γ′Δt).
+        let gdt = self.scheme.gains(self.dt).1;
         let z = &self.zn;
         // Right-hand sides r = −res of both interiors, condensed.
         for part in [&mut self.crank, &mut self.rod] {
@@ -254,7 +255,7 @@ mod tests {
     /// differences. Returns the radius and φ̇.
     fn contraction(c: &mut Coupled, command: f64) -> (f64, f64) {
         let n = c.z.len();
-        let Newmark { gamma, beta } = c.scheme;
+        let Newmark { gamma, beta, .. } = c.scheme;
         let dt = c.dt;
         for i in 0..n {
             c.zt[i] = c.z[i] + dt * c.zd[i] + (0.5 - beta) * dt * dt * c.zdd[i];

@@ -38,11 +38,13 @@ impl Coupled {
     /// # Errors
     /// As [`Coupled::new`].
     pub fn with_options(config: &ModelConfig, options: Options) -> Result<Self, StartError> {
-        let scheme = Newmark::AVERAGE_ACCELERATION;
+        let scheme = config.scheme();
         let damping = config.rayleigh();
         let dt = config.dt;
-        let cm = 1.0 + scheme.gamma * dt * damping.alpha;
-        let ck = scheme.gamma * dt * damping.beta + scheme.beta * dt * dt;
+        // z̈ₙ₊₁'s gains in zₙ₊₁, żₙ₊₁: β_NΔt², γΔt (generalized-α: β′Δt², γ′Δt).
+        let (bx, gv) = scheme.gains(dt);
+        let cm = 1.0 + gv * damping.alpha;
+        let ck = gv * damping.beta + bx;
         let (nc, nr) = (config.n_crank(), config.n_rod());
         let crank_body = Body::new(
             config.crank.length,
@@ -108,6 +110,7 @@ impl Coupled {
             zdd: zero(n),
             zdd_prev: zero(n),
             zdd_prev2: zero(n),
+            zalg: zero(n),
             ringing: Ringing::new(n),
             zt: zero(n),
             zdt: zero(n),
@@ -206,6 +209,7 @@ impl Coupled {
         // At the start, the extrapolation has one point: hold it.
         self.zdd_prev.copy_from_slice(&self.zdd);
         self.zdd_prev2.copy_from_slice(&self.zdd);
+        self.zalg.copy_from_slice(&self.zdd);
         self.ringing.reset(&self.zdd);
         self.angle = Angle::new(self.z[0]);
         self.committed_hub().map_err(|_| {
@@ -318,10 +322,12 @@ impl Formulation for Coupled {
     }
 
     fn step(&mut self, time: f64, command: f64) -> Result<(), StepError> {
-        let Newmark { gamma, beta } = self.scheme;
+        let sc = self.scheme;
+        let Newmark { gamma, beta, .. } = sc;
         let dt = self.dt;
         let (cx, cv) = ((0.5 - beta) * dt * dt, (1.0 - gamma) * dt);
-        let (bx, gv) = (beta * dt * dt, gamma * dt);
+        let (bx, gv) = sc.gains(dt);
+        let plain = sc.is_plain();
         let n = self.z.len();
         // The stopping rule's scale, max(‖z̈‖∞, 1), from the last step.
         let scale = max_abs(&self.zdd).max(1.0);
@@ -348,12 +354,20 @@ impl Formulation for Coupled {
                 &self.zdd_prev2[..n],
             );
             let (zt, zdt, zddn) = (&mut self.zt[..n], &mut self.zdt[..n], &mut self.zddn[..n]);
+            let alg = &self.zalg[..n];
             let c = self.ringing.learn(zdd, negligible);
             let ([h0, h1, h2, h3], last) = self.ringing.lags_and_last();
             let (h0, h1, h2, h3, last) = (&h0[..n], &h1[..n], &h2[..n], &h3[..n], &mut last[..n]);
             for i in 0..n {
                 zt[i] = z[i] + dt * zd[i] + cx * zdd[i];
                 zdt[i] = zd[i] + cv * zdd[i];
+                if !plain {
+                    // Generalized-α: the predictors from the algorithmic
+                    // acceleration, plus the old step's share of the new.
+                    let (a, g) = (alg[i], sc.carried(zdd[i], alg[i]));
+                    zt[i] = z[i] + dt * zd[i] + cx * a + beta * dt * dt * g;
+                    zdt[i] = zd[i] + cv * a + gamma * dt * g;
+                }
                 // Newton starts from the accelerations extrapolated
                 // quadratically from the last three steps, plus the
                 // recurrence of that extrapolation's errors (see the
@@ -445,6 +459,11 @@ impl Formulation for Coupled {
         let angle = Angle::new(self.zn[0]);
         let (xi, _) = self.xi(&self.zn, &self.zdn);
         Hub::closure(self.r, self.l, self.e, &xi, angle.sin, angle.cos).map_err(closure)?;
+        if !plain {
+            for ((a, &u), &un) in self.zalg.iter_mut().zip(&self.zdd).zip(&self.zddn) {
+                *a = sc.algorithmic(un, u, *a);
+            }
+        }
         std::mem::swap(&mut self.z, &mut self.zn);
         std::mem::swap(&mut self.zd, &mut self.zdn);
         // zdd_prev2 ← zdd_prev ← zdd ← zddn, the old zdd_prev2 becoming

@@ -27,7 +27,6 @@ use crate::fem::mesh::{Link, LinkField, Mesh, MeshFrame, MeshSpec, FIXED};
 use crate::fem::system::Rayleigh;
 use crate::mechanism::{Load, Mechanism, Motion, Pose, TorqueLaw};
 use crate::solver::modes::{natural_modes, Mode, ModesError};
-use crate::solver::newmark::Newmark;
 use crate::solver::rigid::rk4_step;
 use step::CondensedKed;
 
@@ -228,13 +227,8 @@ impl Ked {
                 s: nd.s,
             })
             .collect();
-        let elastic = CondensedKed::new(
-            mesh,
-            config.dt,
-            Newmark::AVERAGE_ACCELERATION,
-            model.damping(),
-        )
-        .map_err(StartError::Mass)?;
+        let elastic = CondensedKed::new(mesh, config.dt, config.scheme(), model.damping())
+            .map_err(StartError::Mass)?;
         let initial = (config.initial.angle, config.initial.speed);
         let motion = model.motion(initial.0, initial.1, 0.0);
         let mut ked = Ked {

@@ -63,6 +63,8 @@ pub struct CondensedKed {
     xt: Vec<f64>,
     vt: Vec<f64>,
     an: Vec<f64>,
+    /// Generalized-α's algorithmic acceleration (unused where plain).
+    alg: Vec<f64>,
     dense: [[f64; BORDER]; BORDER],
     rhs: [f64; BORDER],
 }
@@ -78,8 +80,10 @@ impl CondensedKed {
         scheme: Newmark,
         damping: Rayleigh,
     ) -> Result<Self, crate::fem::band::NotPositiveDefinite> {
-        let cm = 1.0 + scheme.gamma * dt * damping.alpha;
-        let ck = scheme.gamma * dt * damping.beta + scheme.beta * dt * dt;
+        // ẍₙ₊₁'s gains in xₙ₊₁, vₙ₊₁: βΔt², γΔt (generalized-α: β′Δt², γ′Δt).
+        let (bx, gv) = scheme.gains(dt);
+        let cm = 1.0 + gv * damping.alpha;
+        let ck = gv * damping.beta + bx;
         let n = mesh.n_dof();
         let nodes = mesh.nodes();
         let (a, b) = (nodes[mesh.rod_start() - 1].dofs, nodes[mesh.rod_end()].dofs);
@@ -109,6 +113,7 @@ impl CondensedKed {
             xt: vec![0.0; n],
             vt: vec![0.0; n],
             an: vec![0.0; n],
+            alg: vec![0.0; n],
             dense: [[0.0; BORDER]; BORDER],
             rhs: [0.0; BORDER],
         })
@@ -170,6 +175,7 @@ impl CondensedKed {
         sys.effective_matrix(1.0, 0.0, &mut m);
         m.factorize()?;
         m.solve_in_place(&mut self.a);
+        self.alg.copy_from_slice(&self.a);
         Ok(())
     }
 
@@ -186,11 +192,12 @@ impl CondensedKed {
         slider_acc: f64,
         slider_force: f64,
     ) -> Result<(), StepFailure> {
-        let Newmark { gamma, beta } = self.scheme;
+        let sc = self.scheme;
+        let Newmark { gamma, beta, .. } = sc;
         let dt = self.dt;
         let (cx, cv) = ((0.5 - beta) * dt * dt, (1.0 - gamma) * dt);
         let n = self.x.len();
-        {
+        if sc.is_plain() {
             // Every slice n long: no bounds checks in the loop.
             let (x, v, a) = (&self.x[..n], &self.v[..n], &self.a[..n]);
             let (xt, vt) = (&mut self.xt[..n], &mut self.vt[..n]);
@@ -198,7 +205,19 @@ impl CondensedKed {
                 xt[i] = x[i] + dt * v[i] + cx * a[i];
                 vt[i] = v[i] + cv * a[i];
             }
+        } else {
+            // Generalized-α: the predictors from the algorithmic
+            // acceleration, plus the old step's share of the new one.
+            let (bo, go) = (beta * dt * dt, gamma * dt);
+            let (x, v, a, alg) = (&self.x[..n], &self.v[..n], &self.a[..n], &self.alg[..n]);
+            let (xt, vt) = (&mut self.xt[..n], &mut self.vt[..n]);
+            for i in 0..n {
+                let g = sc.carried(a[i], alg[i]);
+                xt[i] = x[i] + dt * v[i] + cx * alg[i] + bo * g;
+                vt[i] = v[i] + cv * alg[i] + go * g;
+            }
         }
+        let (bx, gv) = sc.gains(dt);
         for row in self.dense.iter_mut() {
             row.fill(0.0);
         }
@@ -207,7 +226,7 @@ impl CondensedKed {
             part.condense(&self.xt, &self.vt, self.damping, f);
             part.add_border(f.cos, f.sin, &mut self.dense, &mut self.rhs);
         }
-        let cm = 1.0 + gamma * dt * self.damping.alpha;
+        let cm = 1.0 + gv * self.damping.alpha;
         let u = self.border_of[self.slider_u];
         self.dense[u][u] += cm * self.slider_mass;
         self.rhs[u] -=
@@ -231,7 +250,6 @@ impl CondensedKed {
                 self.an[g] = part.ri[t];
             }
         }
-        let (bx, gv) = (beta * dt * dt, gamma * dt);
         let mut finite = true;
         {
             let an = &self.an[..n];
@@ -249,6 +267,11 @@ impl CondensedKed {
                 })
                 .unwrap_or(0);
             return Err(StepFailure::NonFinite { index });
+        }
+        if !sc.is_plain() {
+            for ((alg, &a), &an) in self.alg.iter_mut().zip(&self.a).zip(&self.an) {
+                *alg = sc.algorithmic(an, a, *alg);
+            }
         }
         std::mem::swap(&mut self.x, &mut self.xt);
         std::mem::swap(&mut self.v, &mut self.vt);
