@@ -16,7 +16,8 @@
 //!   its inputs (the script, its arguments, Exudyn's version).
 //! - **The runs:** Exudyn at h ∈ {1, 2, 5, 10, 20}·10⁻⁵ s; flexcrank's
 //!   coupled and KED formulations at n_rod = 8 at the same steps and at
-//!   5·10⁻⁴ and 10⁻³ s. Each a whole command (`simulate`, the script) over
+//!   5·10⁻⁴ and 10⁻³ s, and the coupled one with generalized-α at
+//!   config/hil.yaml's ρ∞ = 0.8. Each a whole command (`simulate`, the script) over
 //!   2 s with a CSV row every 1 ms, timed from start to exit; ROUNDS
 //!   rounds (default 3), every case once per round, the best time kept.
 //! - **The errors:** rms and max of mid_defl's difference from the
@@ -41,6 +42,12 @@ const EXUDYN_STEPS: [f64; 5] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4];
 const FLEX_STEPS: [f64; 7] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3];
 const REFERENCE_STEP: f64 = 2.5e-6;
 const GOAL_RMS: f64 = 0.5;
+/// flexcrank's series: name, formulation, spectral radius.
+const FLEX_CODES: [(&str, &str, f64); 3] = [
+    ("flexcrank coupled, n_rod = 8", "coupled", 1.0),
+    ("flexcrank KED, n_rod = 8", "ked", 1.0),
+    ("flexcrank coupled, rho_inf 0.8, n_rod = 8", "coupled", 0.8),
+];
 
 fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -134,8 +141,9 @@ fn run(program: &str, args: &[String]) -> Result<f64, String> {
     }
 }
 
-/// The preset at n_rod = 8, in formulation `f`, at step `h`.
-fn config(dir: &Path, f: &str, h: f64) -> PathBuf {
+/// The preset at n_rod = 8, in formulation `f`, at step `h`, with
+/// spectral radius `rho` (1: Newmark).
+fn config(dir: &Path, f: &str, h: f64, rho: f64) -> PathBuf {
     let text = std::fs::read_to_string(repo().join("config/paper-max-stiffness.yaml"))
         .expect("the preset");
     let mut out = String::new();
@@ -148,6 +156,7 @@ fn config(dir: &Path, f: &str, h: f64) -> PathBuf {
             rod = true;
         } else if trimmed.starts_with("dt:") {
             out.push_str(&format!("{indent}dt: {h:e}\n"));
+            out.push_str(&format!("{indent}spectral_radius: {rho}\n"));
             dt = true;
         } else if trimmed.starts_with("formulation:") {
             out.push_str(&format!("{indent}formulation: {f}\n"));
@@ -161,7 +170,7 @@ fn config(dir: &Path, f: &str, h: f64) -> PathBuf {
         rod && dt && form,
         "the preset has n_rod, dt and formulation keys"
     );
-    let path = dir.join(format!("{f}-{h:e}.yaml"));
+    let path = dir.join(format!("{f}-{rho}-{h:e}.yaml"));
     std::fs::write(&path, out).expect("write a config");
     path
 }
@@ -221,13 +230,10 @@ fn main() {
             csv,
         });
     }
-    for (code, f) in [
-        ("flexcrank coupled, n_rod = 8", "coupled"),
-        ("flexcrank KED, n_rod = 8", "ked"),
-    ] {
+    for (code, f, rho) in FLEX_CODES {
         for &h in &FLEX_STEPS {
-            let csv = dir.join(format!("{f}-{h:e}.csv"));
-            let cfg = config(&dir, f, h);
+            let csv = dir.join(format!("{f}-{rho}-{h:e}.csv"));
+            let cfg = config(&dir, f, h, rho);
             cases.push(Case {
                 code,
                 h,
@@ -322,7 +328,7 @@ fn main() {
             .min_by(|a, b| a.wall_per_s.total_cmp(&b.wall_per_s))
     };
     let exu = cheapest("Exudyn (ANCF, 8 elements)");
-    for code in ["flexcrank coupled, n_rod = 8", "flexcrank KED, n_rod = 8"] {
+    for (code, _, _) in FLEX_CODES {
         match (cheapest(code), exu) {
             (Some(f), Some(e)) => println!(
                 "at {GOAL_RMS} % rms: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
@@ -391,6 +397,10 @@ fn plot(path: &Path, results: &[Measured]) {
         ("Exudyn (ANCF, 8 elements)", RGBColor(200, 60, 60)),
         ("flexcrank coupled, n_rod = 8", RGBColor(30, 90, 200)),
         ("flexcrank KED, n_rod = 8", RGBColor(60, 160, 60)),
+        (
+            "flexcrank coupled, rho_inf 0.8, n_rod = 8",
+            RGBColor(150, 60, 200),
+        ),
     ] {
         let pts: Vec<(f64, f64)> = results
             .iter()
