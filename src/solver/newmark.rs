@@ -7,7 +7,7 @@
 //! ```text
 //! x̃ = xₙ + Δt vₙ + (½ − β) Δt² aₙ            (predictors)
 //! ṽ = vₙ + (1 − γ) Δt aₙ
-//! [(1 + γΔt α_R) M + (γΔt β_R + βΔt²) K] aₙₙ₊₁ = f − α_R M ṽ − K (β_R ṽ + x̃)
+//! [(1 + γΔt α_R) M + (γΔt β_R + βΔt²) K] aₙ₊₁ = f − α_R M ṽ − K (β_R ṽ + x̃)
 //! xₙ₊₁ = x̃ + β Δt² aₙ₊₁,   vₙ₊₁ = ṽ + γ Δt aₙ₊₁
 //! ```
 //!
@@ -118,6 +118,61 @@ impl Newmark {
     pub fn algorithmic(&self, acc_new: f64, acc: f64, alg: f64) -> f64 {
         self.ratio() * acc_new + self.carried(acc, alg)
     }
+
+    /// The predictors of a step of `dt`.
+    pub fn predictor(&self, dt: f64) -> Predictor {
+        Predictor {
+            scheme: *self,
+            dt,
+            cx: (0.5 - self.beta) * dt * dt,
+            cv: (1.0 - self.gamma) * dt,
+            bo: self.beta * dt * dt,
+            go: self.gamma * dt,
+        }
+    }
+
+    /// After a committed step, each algorithmic acceleration `alg` from
+    /// the old true ones `acc` and the new `acc_new` (nothing where plain:
+    /// the algorithmic accelerations are then the true ones).
+    pub fn advance_algorithmic(&self, alg: &mut [f64], acc: &[f64], acc_new: &[f64]) {
+        if self.is_plain() {
+            return;
+        }
+        for ((g, &a), &an) in alg.iter_mut().zip(acc).zip(acc_new) {
+            *g = self.algorithmic(an, a, *g);
+        }
+    }
+}
+
+/// A step's predictors (module documentation): x̃ = xₙ + Δt vₙ + (½ −
+/// β)Δt² aₙ and ṽ = vₙ + (1 − γ)Δt aₙ, from the true accelerations where
+/// plain; from the algorithmic ones plus βΔt² and γΔt times the old
+/// step's share of the new one (x̂, v̂) for generalized-α.
+#[derive(Debug, Clone, Copy)]
+pub struct Predictor {
+    scheme: Newmark,
+    dt: f64,
+    cx: f64,
+    cv: f64,
+    bo: f64,
+    go: f64,
+}
+
+impl Predictor {
+    /// (x̃, ṽ) of one coordinate from its x, v, true acceleration `acc`
+    /// and algorithmic acceleration `alg` (unused where plain).
+    #[inline]
+    pub fn at(&self, x: f64, v: f64, acc: f64, alg: f64) -> (f64, f64) {
+        if self.scheme.is_plain() {
+            (x + self.dt * v + self.cx * acc, v + self.cv * acc)
+        } else {
+            let g = self.scheme.carried(acc, alg);
+            (
+                x + self.dt * v + self.cx * alg + self.bo * g,
+                v + self.cv * alg + self.go * g,
+            )
+        }
+    }
 }
 
 /// Integrator state (x, v, a) and its workspace.
@@ -214,43 +269,17 @@ impl NewmarkIntegrator {
     /// factorised, [`StepFailure::NonFinite`] if the new state has a NaN or
     /// infinite entry (index of the first one).
     pub fn step(&mut self, dt: f64, sys: &impl LinearSystem) -> Result<(), StepFailure> {
-        let Newmark { gamma, beta, .. } = self.scheme;
         let Rayleigh {
             alpha: ar,
             beta: br,
         } = self.damping;
-        let dt2 = dt * dt;
-        let plain = self.scheme.is_plain();
-        // Predictors x̃, ṽ into xn, vn (generalized-α: x̂, v̂, from the
-        // algorithmic acceleration).
-        let (cx, cv) = ((0.5 - beta) * dt2, (1.0 - gamma) * dt);
-        if plain {
-            for ((((xn, vn), &x), &v), &a) in self
-                .xn
-                .iter_mut()
-                .zip(&mut self.vn)
-                .zip(&self.x)
-                .zip(&self.v)
-                .zip(&self.a)
-            {
-                *xn = x + dt * v + cx * a;
-                *vn = v + cv * a;
-            }
-        } else {
-            let sc = self.scheme;
-            let (bo, go) = (beta * dt2, gamma * dt);
-            for (i, (xn, vn)) in self.xn.iter_mut().zip(&mut self.vn).enumerate() {
-                let (a, g) = (self.alg[i], sc.carried(self.a[i], self.alg[i]));
-                *xn = self.x[i] + dt * self.v[i] + cx * a + bo * g;
-                *vn = self.v[i] + cv * a + go * g;
-            }
+        // Predictors x̃, ṽ into xn, vn (generalized-α: x̂, v̂).
+        let p = self.scheme.predictor(dt);
+        for (i, (xn, vn)) in self.xn.iter_mut().zip(&mut self.vn).enumerate() {
+            (*xn, *vn) = p.at(self.x[i], self.v[i], self.a[i], self.alg[i]);
         }
         // The gains of ẍₙ₊₁ in xₙ₊₁ and vₙ₊₁: βΔt², γΔt where plain.
-        let (bx, gv) = if plain {
-            (beta * dt2, gamma * dt)
-        } else {
-            self.scheme.gains(dt)
-        };
+        let (bx, gv) = self.scheme.gains(dt);
         // rhs = f − α M ṽ − K (β ṽ + x̃), built in an.
         sys.residual(&self.xn, &self.vn, self.damping, &mut self.an);
         sys.effective_matrix(1.0 + gv * ar, gv * br + bx, &mut self.s);
@@ -272,12 +301,8 @@ impl NewmarkIntegrator {
                 .unwrap_or(0);
             return Err(StepFailure::NonFinite { index });
         }
-        if !plain {
-            let sc = self.scheme;
-            for ((alg, &a), &an) in self.alg.iter_mut().zip(&self.a).zip(&self.an) {
-                *alg = sc.algorithmic(an, a, *alg);
-            }
-        }
+        self.scheme
+            .advance_algorithmic(&mut self.alg, &self.a, &self.an);
         std::mem::swap(&mut self.x, &mut self.xn);
         std::mem::swap(&mut self.v, &mut self.vn);
         std::mem::swap(&mut self.a, &mut self.an);

@@ -22,7 +22,7 @@ use crate::fem::band::NotPositiveDefinite;
 use crate::fem::mesh::Link;
 use crate::model::state::{NodeDeflection, NodeInfo, State};
 use crate::model::{Formulation, ModelConfig, Probe, StartError, StepError};
-use crate::solver::newmark::{Newmark, StepFailure};
+use crate::solver::newmark::StepFailure;
 
 impl Coupled {
     /// The coupled model of a checked config, at its initial state.
@@ -323,11 +323,9 @@ impl Formulation for Coupled {
 
     fn step(&mut self, time: f64, command: f64) -> Result<(), StepError> {
         let sc = self.scheme;
-        let Newmark { gamma, beta, .. } = sc;
         let dt = self.dt;
-        let (cx, cv) = ((0.5 - beta) * dt * dt, (1.0 - gamma) * dt);
+        let p = sc.predictor(dt);
         let (bx, gv) = sc.gains(dt);
-        let plain = sc.is_plain();
         let n = self.z.len();
         // The stopping rule's scale, max(‖z̈‖∞, 1), from the last step.
         let scale = max_abs(&self.zdd).max(1.0);
@@ -359,15 +357,7 @@ impl Formulation for Coupled {
             let ([h0, h1, h2, h3], last) = self.ringing.lags_and_last();
             let (h0, h1, h2, h3, last) = (&h0[..n], &h1[..n], &h2[..n], &h3[..n], &mut last[..n]);
             for i in 0..n {
-                zt[i] = z[i] + dt * zd[i] + cx * zdd[i];
-                zdt[i] = zd[i] + cv * zdd[i];
-                if !plain {
-                    // Generalized-α: the predictors from the algorithmic
-                    // acceleration, plus the old step's share of the new.
-                    let (a, g) = (alg[i], sc.carried(zdd[i], alg[i]));
-                    zt[i] = z[i] + dt * zd[i] + cx * a + beta * dt * dt * g;
-                    zdt[i] = zd[i] + cv * a + gamma * dt * g;
-                }
+                (zt[i], zdt[i]) = p.at(z[i], zd[i], zdd[i], alg[i]);
                 // Newton starts from the accelerations extrapolated
                 // quadratically from the last three steps, plus the
                 // recurrence of that extrapolation's errors (see the
@@ -459,11 +449,7 @@ impl Formulation for Coupled {
         let angle = Angle::new(self.zn[0]);
         let (xi, _) = self.xi(&self.zn, &self.zdn);
         Hub::closure(self.r, self.l, self.e, &xi, angle.sin, angle.cos).map_err(closure)?;
-        if !plain {
-            for ((a, &u), &un) in self.zalg.iter_mut().zip(&self.zdd).zip(&self.zddn) {
-                *a = sc.algorithmic(un, u, *a);
-            }
-        }
+        sc.advance_algorithmic(&mut self.zalg, &self.zdd, &self.zddn);
         std::mem::swap(&mut self.z, &mut self.zn);
         std::mem::swap(&mut self.zd, &mut self.zdn);
         // zdd_prev2 ← zdd_prev ← zdd ← zddn, the old zdd_prev2 becoming

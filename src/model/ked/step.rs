@@ -193,28 +193,15 @@ impl CondensedKed {
         slider_force: f64,
     ) -> Result<(), StepFailure> {
         let sc = self.scheme;
-        let Newmark { gamma, beta, .. } = sc;
         let dt = self.dt;
-        let (cx, cv) = ((0.5 - beta) * dt * dt, (1.0 - gamma) * dt);
         let n = self.x.len();
-        if sc.is_plain() {
+        {
             // Every slice n long: no bounds checks in the loop.
-            let (x, v, a) = (&self.x[..n], &self.v[..n], &self.a[..n]);
-            let (xt, vt) = (&mut self.xt[..n], &mut self.vt[..n]);
-            for i in 0..n {
-                xt[i] = x[i] + dt * v[i] + cx * a[i];
-                vt[i] = v[i] + cv * a[i];
-            }
-        } else {
-            // Generalized-α: the predictors from the algorithmic
-            // acceleration, plus the old step's share of the new one.
-            let (bo, go) = (beta * dt * dt, gamma * dt);
             let (x, v, a, alg) = (&self.x[..n], &self.v[..n], &self.a[..n], &self.alg[..n]);
             let (xt, vt) = (&mut self.xt[..n], &mut self.vt[..n]);
+            let p = sc.predictor(dt);
             for i in 0..n {
-                let g = sc.carried(a[i], alg[i]);
-                xt[i] = x[i] + dt * v[i] + cx * alg[i] + bo * g;
-                vt[i] = v[i] + cv * alg[i] + go * g;
+                (xt[i], vt[i]) = p.at(x[i], v[i], a[i], alg[i]);
             }
         }
         let (bx, gv) = sc.gains(dt);
@@ -268,11 +255,7 @@ impl CondensedKed {
                 .unwrap_or(0);
             return Err(StepFailure::NonFinite { index });
         }
-        if !sc.is_plain() {
-            for ((alg, &a), &an) in self.alg.iter_mut().zip(&self.a).zip(&self.an) {
-                *alg = sc.algorithmic(an, a, *alg);
-            }
-        }
+        sc.advance_algorithmic(&mut self.alg, &self.a, &self.an);
         std::mem::swap(&mut self.x, &mut self.xt);
         std::mem::swap(&mut self.v, &mut self.vt);
         std::mem::swap(&mut self.a, &mut self.an);
