@@ -65,6 +65,7 @@ flexcrank:
                                 #   The node holds ~2.3 kB per tick meanwhile
       publish_clock: true       # rosgraph_msgs/Clock on /clock
       busy_wait_us: 0.0         # wake this early and spin to each deadline (CPU for accuracy)
+      tick_phase_us: -1.0       # deadlines this long past each whole period of CLOCK_MONOTONIC; -1: from the start
       publish_tf: true          # /tf of the URDF's joints; false: leave it to robot_state_publisher
       visual_rate: 30.0         # Hz of simulated time, deformed-shape markers
       deflection_scale: 1000.0  # markers magnify the elastic deflections (um -> mm)

@@ -60,6 +60,8 @@ flexcrank:
                                 #   wake the node's own tokio thread (~5 % of a core at 1 kHz here).
                                 #   true for use_sim_time consumers (docs/ros2_control.md, Timing)
       busy_wait_us: 0.0         # see config/default.yaml
+      tick_phase_us: -1.0       # several rigs on one CPU: give each its own phase (k x period / N) so their
+                                #   ticks interleave instead of colliding (docs/realtime.md)
       publish_tf: true          # /tf of the URDF's joints; false: leave it to robot_state_publisher
       visual_rate: 30.0         # Hz of simulated time, deformed-shape markers
       deflection_scale: 1000.0  # markers magnify the elastic deflections (um -> mm)

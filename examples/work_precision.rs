@@ -23,6 +23,10 @@
 //! - **The errors:** rms and max of mid_defl's difference from the
 //!   reference at the 1-ms rows, as a share of the reference's peak
 //!   |mid_defl|; and |Δφ(2 s)|.
+//! - **What the error is:** the largest line of each error's spectrum
+//!   and the share of the error's energy within ±15 Hz of it: at the
+//!   steps that meet 0.5 %, both codes' errors are the first elastic
+//!   mode's (~245 Hz loaded), the period error of a second-order rule.
 //! - **Output:** a table, target/work-precision/work_precision.png (error
 //!   against time per simulated second, log–log, a line per code and
 //!   formulation), and the headline: at an equal error of 0.5 % rms, the
@@ -178,6 +182,10 @@ fn config(dir: &Path, f: &str, h: f64, rho: f64) -> PathBuf {
 struct Measured {
     code: &'static str,
     h: f64,
+    /// The error's spectrum: its largest line, Hz, and the share of the
+    /// error's energy within ±BAND_HZ of it.
+    error_peak_hz: f64,
+    error_share: f64,
     rms_pct: f64,
     max_pct: f64,
     dphi: f64,
@@ -278,6 +286,7 @@ fn main() {
         assert!(n > 1000, "{}: {} rows", c.csv.display(), x.len());
         let mut sq = 0.0;
         let mut worst: f64 = 0.0;
+        let mut error = Vec::with_capacity(n);
         for k in 0..n {
             assert!(
                 (x[k].0 - r[k].0).abs() < 1e-9,
@@ -287,12 +296,16 @@ fn main() {
                 r[k].0
             );
             let d = x[k].2 - r[k].2;
+            error.push(d);
             sq += d * d;
             worst = worst.max(d.abs());
         }
+        let (error_peak_hz, error_share) = spectrum_peak(&error, r[1].0 - r[0].0);
         results.push(Measured {
             code: c.code,
             h: c.h,
+            error_peak_hz,
+            error_share,
             rms_pct: 100.0 * (sq / n as f64).sqrt() / peak,
             max_pct: 100.0 * worst / peak,
             dphi: (x[n - 1].1 - phi_end).abs(),
@@ -321,6 +334,20 @@ fn main() {
             x.code, x.h, x.rms_pct, x.max_pct, x.dphi, x.wall_per_s
         );
     }
+    println!(
+        "What the error is: its largest spectral line and the share of its energy within ±{BAND_HZ} Hz of it"
+    );
+    println!("| code | h, s | error's line, Hz | share |");
+    println!("|---|---|---|---|");
+    for x in &results {
+        println!(
+            "| {} | {:e} | {:.1} | {:.0} % |",
+            x.code,
+            x.h,
+            x.error_peak_hz,
+            100.0 * x.error_share
+        );
+    }
     let cheapest = |code: &str| {
         results
             .iter()
@@ -339,6 +366,46 @@ fn main() {
     }
     plot(&dir.join("work_precision.png"), &results);
     println!("figure: {}", dir.join("work_precision.png").display());
+}
+
+/// Half the width of the band about the error's largest line, Hz: the
+/// first mode's frequency moves by about that much over a crank turn.
+const BAND_HZ: f64 = 15.0;
+
+/// The discrete Fourier transform of `e` (samples `dt` apart) at every
+/// bin from 0 to Nyquist: the frequency of its largest magnitude, and the
+/// share of the one-sided energy (Parseval) within ±BAND_HZ of it.
+fn spectrum_peak(e: &[f64], dt: f64) -> (f64, f64) {
+    let n = e.len();
+    let df = 1.0 / (n as f64 * dt);
+    let power: Vec<f64> = (0..=n / 2)
+        .map(|k| {
+            let w = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+            let (mut re, mut im) = (0.0, 0.0);
+            for (j, v) in e.iter().enumerate() {
+                let (s, c) = (w * j as f64).sin_cos();
+                re += v * c;
+                im -= v * s;
+            }
+            re * re + im * im
+        })
+        .collect();
+    let (peak, _) =
+        power.iter().enumerate().fold(
+            (0, f64::NEG_INFINITY),
+            |b, (k, &p)| if p > b.1 { (k, p) } else { b },
+        );
+    let total: f64 = power.iter().sum();
+    let band: f64 = power
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| ((*k as f64 - peak as f64) * df).abs() <= BAND_HZ)
+        .map(|(_, p)| p)
+        .sum();
+    (
+        peak as f64 * df,
+        if total > 0.0 { band / total } else { 0.0 },
+    )
 }
 
 fn plot(path: &Path, results: &[Measured]) {

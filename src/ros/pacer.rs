@@ -37,11 +37,28 @@ impl Pacer {
     /// Deadlines every `period` from now, spinning the last `spin` before
     /// each; sets this thread's timer slack to 1 ns.
     pub fn new(period: Duration, spin: Duration) -> Self {
+        Self::with_phase(period, spin, None)
+    }
+
+    /// As [`Pacer::new`], with the deadlines at `phase` past every
+    /// multiple of `period` on CLOCK_MONOTONIC where a phase is given:
+    /// the clock every process of the host shares, so loops given phases
+    /// apart tick apart, as an EtherCAT master's SYNC0 shift places its
+    /// drives' cycles. A phase of a period or more counts modulo it.
+    pub fn with_phase(period: Duration, spin: Duration, phase: Option<Duration>) -> Self {
         // SAFETY: prctl with PR_SET_TIMERSLACK takes an integer argument.
         unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) };
+        let period_ns = (period.as_nanos() as i128).max(1);
+        let now = monotonic_ns();
+        let start_ns = match phase {
+            None => now,
+            // The last instant ≡ phase (mod period) at or before now: the
+            // first deadline, start + period, is within a period from now.
+            Some(p) => now - (now - p.as_nanos() as i128).rem_euclid(period_ns),
+        };
         Pacer {
-            start_ns: monotonic_ns(),
-            period_ns: period.as_nanos() as i128,
+            start_ns,
+            period_ns,
             spin_ns: spin.as_nanos() as i128,
         }
     }
@@ -260,5 +277,42 @@ mod tests {
         })
         .join()
         .unwrap();
+    }
+
+    /// Phased deadlines fall at the phase past a multiple of the period on
+    /// the shared clock, the first within one period from the start; two
+    /// pacers given phases apart keep that offset, whenever each starts.
+    /// Integer nanoseconds: exact.
+    #[test]
+    fn phased_deadlines_sit_at_their_phase_on_the_shared_clock() {
+        let period = Duration::from_micros(1000);
+        for phase_us in [0, 1, 250, 999, 1000, 1250] {
+            let before = monotonic_ns();
+            let p = Pacer::with_phase(
+                period,
+                Duration::ZERO,
+                Some(Duration::from_micros(phase_us)),
+            );
+            let after = monotonic_ns();
+            let first = p.start_ns + p.period_ns;
+            assert_eq!(
+                first.rem_euclid(1_000_000),
+                i128::from(phase_us % 1000) * 1000,
+                "phase {phase_us} µs"
+            );
+            assert!(
+                first > before && first <= after + p.period_ns,
+                "phase {phase_us} µs: the first deadline within a period"
+            );
+        }
+        let a = Pacer::with_phase(period, Duration::ZERO, Some(Duration::from_micros(125)));
+        std::thread::sleep(Duration::from_micros(3300));
+        let b = Pacer::with_phase(period, Duration::ZERO, Some(Duration::from_micros(625)));
+        assert_eq!((b.start_ns - a.start_ns).rem_euclid(1_000_000), 500_000);
+        let plain = Pacer::new(period, Duration::ZERO);
+        assert!(
+            plain.start_ns >= a.start_ns,
+            "without a phase, deadlines count from the start"
+        );
     }
 }

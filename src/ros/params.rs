@@ -82,6 +82,9 @@ pub struct RawNode {
     pub publish_clock: bool,
     /// Wake this long before each deadline and spin to it, µs.
     pub busy_wait_us: f64,
+    /// The ticks' deadlines this long past every whole period on
+    /// CLOCK_MONOTONIC, µs; −1: counted from the node's start.
+    pub tick_phase_us: f64,
     /// Publish the URDF's moving transforms on /tf.
     pub publish_tf: bool,
     /// Rate of the deformed-shape markers (and the Foxglove scene), Hz of
@@ -141,6 +144,9 @@ impl Default for RawNode {
             publish_clock: true,
             // No busy waiting: sleep to each deadline.
             busy_wait_us: 0.0,
+            // Ticks counted from the start, wherever that falls: one node
+            // needs no phase.
+            tick_phase_us: -1.0,
             // TF from the node itself; false leaves it to a robot_state_publisher.
             publish_tf: true,
             // 30 Hz: a display's frame rate, 1/33 of the 1 kHz ticks.
@@ -248,6 +254,16 @@ impl NodeConfig {
                 "must be shorter than the control period",
             ));
         }
+        // The wall period the pacer keeps (none as fast as possible).
+        let wall_period_us = 1e6 / (n.publish_rate * n.real_time_factor);
+        check(
+            "node.tick_phase_us",
+            n.tick_phase_us,
+            n.tick_phase_us == -1.0
+                || (n.tick_phase_us >= 0.0
+                    && (n.real_time_factor == 0.0 || n.tick_phase_us < wall_period_us)),
+            "must be -1 (ticks counted from the start) or at least 0 and shorter than the wall-clock period, 1 / (node.publish_rate × node.real_time_factor)",
+        )?;
         check(
             "node.visual_rate",
             n.visual_rate,
@@ -639,6 +655,12 @@ mod tests {
             ("{ack_window: 0}", "node.ack_window"),
             ("{ack_window: 1e9}", "node.ack_window"),
             ("{busy_wait_us: 2000.0}", "node.busy_wait_us"),
+            ("{tick_phase_us: -0.5}", "node.tick_phase_us"),
+            ("{tick_phase_us: 1000.0}", "node.tick_phase_us"),
+            (
+                "{tick_phase_us: 600.0, real_time_factor: 2.0}",
+                "node.tick_phase_us",
+            ),
             ("{visual_rate: 0.0}", "node.visual_rate"),
             ("{visual_rate: 2000.0}", "node.visual_rate"),
             ("{deflection_scale: -1.0}", "node.deflection_scale"),
@@ -782,6 +804,10 @@ mod tests {
             get("node.cpu_dma_latency_us"),
             Some(ParameterValue::Integer(-1))
         );
+        assert_eq!(
+            get("node.tick_phase_us"),
+            Some(ParameterValue::Double(-1.0))
+        );
         // Declared though the file leaves them out: the defaults.
         assert_eq!(
             get("rod.yield_strength"),
@@ -806,6 +832,6 @@ mod tests {
             Some(ParameterValue::Boolean(false))
         );
         assert_eq!(get("node.ack_window"), Some(ParameterValue::Double(60.0)));
-        assert_eq!(p.len(), 65);
+        assert_eq!(p.len(), 66);
     }
 }

@@ -256,9 +256,10 @@ impl Ticker {
         let period = 1.0 / nc.publish_rate;
         let realtime = nc.real_time_factor > 0.0 && !nc.lockstep;
         let pacer = realtime.then(|| {
-            Pacer::new(
+            Pacer::with_phase(
                 Duration::from_secs_f64(period / nc.real_time_factor),
                 Duration::from_secs_f64(nc.busy_wait_us * 1e-6),
+                (nc.tick_phase_us >= 0.0).then(|| Duration::from_secs_f64(nc.tick_phase_us * 1e-6)),
             )
         });
         let fifo = realtime
