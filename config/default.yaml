@@ -42,6 +42,9 @@ flexcrank:
                                 #   step cannot resolve, decays by 0.8 a step instead of ringing (after a
                                 #   torque step Newmark's rho_inf = 1 leaves the crank acceleration 9x its
                                 #   signal in error, 0.8 leaves 7 %); the accuracy above is at 0.8
+    period_correction: false    # true: the rod's algorithmic mass cancels Newmark's period error (needs
+                                #   spectral_radius 1; 0.10 % rms at 2.5e-4 s, docs/engine.md), not for
+                                #   stepped commands, whose unresolved modes then ring undamped
     formulation: coupled        # rigid and elastic motion together: the drive feels the rod
     load:
       crank_viscous: 2.0e-3     # N m s/rad at the bearing: the law's mean torque 0.1 N m

@@ -16,8 +16,10 @@
 //!   its inputs (the script, its arguments, Exudyn's version).
 //! - **The runs:** Exudyn at h ∈ {1, 2, 5, 10, 20}·10⁻⁵ s; flexcrank's
 //!   coupled and KED formulations at n_rod = 8 at the same steps and at
-//!   5·10⁻⁴ and 10⁻³ s, and the coupled one with generalized-α at
-//!   config/hil.yaml's ρ∞ = 0.8. Each a whole command (`simulate`, the script) over
+//!   5·10⁻⁴ and 10⁻³ s, the coupled one with generalized-α at
+//!   config/hil.yaml's ρ∞ = 0.8, and the coupled one with the period
+//!   correction (`period_correction`) at the divisors of 1 ms up to
+//!   5·10⁻⁴ s (which its start refuses). Each a whole command (`simulate`, the script) over
 //!   2 s with a CSV row every 1 ms, timed from start to exit; ROUNDS
 //!   rounds (default 3), every case once per round, the best time kept.
 //! - **The errors:** rms and max of mid_defl's difference from the
@@ -44,13 +46,30 @@ use sha2::{Digest, Sha256};
 const DURATION: f64 = 2.0;
 const EXUDYN_STEPS: [f64; 5] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4];
 const FLEX_STEPS: [f64; 7] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3];
+/// The period-corrected series' steps: the divisors of 1 ms up to the
+/// first the start refuses (5·10⁻⁴ s: the mechanism's mass indefinite).
+const CORRECTED_STEPS: [f64; 8] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 2.5e-4, 1.0 / 3000.0, 5e-4];
 const REFERENCE_STEP: f64 = 2.5e-6;
 const GOAL_RMS: f64 = 0.5;
-/// flexcrank's series: name, formulation, spectral radius.
-const FLEX_CODES: [(&str, &str, f64); 3] = [
-    ("flexcrank coupled, n_rod = 8", "coupled", 1.0),
-    ("flexcrank KED, n_rod = 8", "ked", 1.0),
-    ("flexcrank coupled, rho_inf 0.8, n_rod = 8", "coupled", 0.8),
+/// A tighter accuracy, where the period correction's order shows more.
+const FINE_RMS: f64 = 0.1;
+/// flexcrank's series: name, formulation, spectral radius, period
+/// correction.
+const FLEX_CODES: [(&str, &str, f64, bool); 4] = [
+    ("flexcrank coupled, n_rod = 8", "coupled", 1.0, false),
+    ("flexcrank KED, n_rod = 8", "ked", 1.0, false),
+    (
+        "flexcrank coupled, rho_inf 0.8, n_rod = 8",
+        "coupled",
+        0.8,
+        false,
+    ),
+    (
+        "flexcrank coupled, period-corrected, n_rod = 8",
+        "coupled",
+        1.0,
+        true,
+    ),
 ];
 
 fn repo() -> &'static Path {
@@ -146,8 +165,9 @@ fn run(program: &str, args: &[String]) -> Result<f64, String> {
 }
 
 /// The preset at n_rod = 8, in formulation `f`, at step `h`, with
-/// spectral radius `rho` (1: Newmark).
-fn config(dir: &Path, f: &str, h: f64, rho: f64) -> PathBuf {
+/// spectral radius `rho` (1: Newmark) and the period correction where
+/// `period`.
+fn config(dir: &Path, f: &str, h: f64, rho: f64, period: bool) -> PathBuf {
     let text = std::fs::read_to_string(repo().join("config/paper-max-stiffness.yaml"))
         .expect("the preset");
     let mut out = String::new();
@@ -161,6 +181,7 @@ fn config(dir: &Path, f: &str, h: f64, rho: f64) -> PathBuf {
         } else if trimmed.starts_with("dt:") {
             out.push_str(&format!("{indent}dt: {h:e}\n"));
             out.push_str(&format!("{indent}spectral_radius: {rho}\n"));
+            out.push_str(&format!("{indent}period_correction: {period}\n"));
             dt = true;
         } else if trimmed.starts_with("formulation:") {
             out.push_str(&format!("{indent}formulation: {f}\n"));
@@ -174,7 +195,7 @@ fn config(dir: &Path, f: &str, h: f64, rho: f64) -> PathBuf {
         rod && dt && form,
         "the preset has n_rod, dt and formulation keys"
     );
-    let path = dir.join(format!("{f}-{rho}-{h:e}.yaml"));
+    let path = dir.join(format!("{f}-{rho}-{period}-{h:e}.yaml"));
     std::fs::write(&path, out).expect("write a config");
     path
 }
@@ -238,10 +259,15 @@ fn main() {
             csv,
         });
     }
-    for (code, f, rho) in FLEX_CODES {
-        for &h in &FLEX_STEPS {
-            let csv = dir.join(format!("{f}-{rho}-{h:e}.csv"));
-            let cfg = config(&dir, f, h, rho);
+    for (code, f, rho, period) in FLEX_CODES {
+        let steps: &[f64] = if period {
+            &CORRECTED_STEPS
+        } else {
+            &FLEX_STEPS
+        };
+        for &h in steps {
+            let csv = dir.join(format!("{f}-{rho}-{period}-{h:e}.csv"));
+            let cfg = config(&dir, f, h, rho, period);
             cases.push(Case {
                 code,
                 h,
@@ -348,20 +374,24 @@ fn main() {
             100.0 * x.error_share
         );
     }
-    let cheapest = |code: &str| {
+    let cheapest = |code: &str, goal: f64| {
         results
             .iter()
-            .filter(|x| x.code == code && x.rms_pct <= GOAL_RMS)
+            .filter(|x| x.code == code && x.rms_pct <= goal)
             .min_by(|a, b| a.wall_per_s.total_cmp(&b.wall_per_s))
     };
-    let exu = cheapest("Exudyn (ANCF, 8 elements)");
-    for (code, _, _) in FLEX_CODES {
-        match (cheapest(code), exu) {
-            (Some(f), Some(e)) => println!(
-                "at {GOAL_RMS} % rms: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
-                f.h, f.wall_per_s, e.h, e.wall_per_s, e.wall_per_s / f.wall_per_s
-            ),
-            _ => println!("at {GOAL_RMS} % rms: {code}: no run of both codes meets it"),
+    // The headline at 0.5 %, word for word, then the same at a
+    // tighter 0.1 %.
+    for goal in [GOAL_RMS, FINE_RMS] {
+        let exu = cheapest("Exudyn (ANCF, 8 elements)", goal);
+        for (code, _, _, _) in FLEX_CODES {
+            match (cheapest(code, goal), exu) {
+                (Some(f), Some(e)) => println!(
+                    "at {goal} % rms: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
+                    f.h, f.wall_per_s, e.h, e.wall_per_s, e.wall_per_s / f.wall_per_s
+                ),
+                _ => println!("at {goal} % rms: {code}: no run of both codes meets it"),
+            }
         }
     }
     plot(&dir.join("work_precision.png"), &results);
@@ -467,6 +497,10 @@ fn plot(path: &Path, results: &[Measured]) {
         (
             "flexcrank coupled, rho_inf 0.8, n_rod = 8",
             RGBColor(150, 60, 200),
+        ),
+        (
+            "flexcrank coupled, period-corrected, n_rod = 8",
+            RGBColor(230, 140, 20),
         ),
     ] {
         let pts: Vec<(f64, f64)> = results

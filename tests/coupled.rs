@@ -668,3 +668,72 @@ fn the_configs_spectral_radius_stops_the_crank_ringing_after_a_torque_step() {
     assert!(undamped > 3.0 * signal, "{undamped} against {signal}");
     assert!(damped < 0.15 * signal, "{damped} against {signal}");
 }
+
+/// The period correction (model key `period_correction`) against the
+/// plain rule's own converged solution, at n_rod = 8 over 1 s of the
+/// paper's torque law: the reference is the plain rule at 10⁻⁵ s, whose
+/// own step error there is 0.02 % RMS of mid_defl (tests/exudyn.rs), so
+/// differences near that are the reference's. At 2.5·10⁻⁴ s the plain
+/// rule is off by about 1 % of the peak, nearly all of it the first
+/// mode's period elongation; the corrected mass cancels that to the next
+/// order: at most a fifth of the plain error and within 0.5 %, and at
+/// 10⁻⁴ s within 0.1 % (measured: plain 1.96 %, corrected 0.32 %, and
+/// 0.009 % at 10⁻⁴ s; this first second holds the start's ringing, so
+/// the figures are larger than over tests/exudyn.rs's 2 s). The
+/// modes the config reports stay the physical ones, and a step that
+/// makes the mechanism's mass indefinite (5·10⁻⁴ s here) is refused at
+/// the start, naming the key.
+#[test]
+fn the_period_correction_cancels_the_period_error_and_refuses_an_indefinite_mass() {
+    let at = |dt: f64, period: bool| {
+        coupled(|r| {
+            r.mesh.n_rod = 8;
+            r.dt = dt;
+            r.period_correction = period;
+        })
+    };
+    let reference = run(&at(1e-5, false), 1.0, 100);
+    let mid = |states: &[State]| states.iter().map(|s| s.mid_defl).collect::<Vec<_>>();
+    let r = mid(&reference);
+    let peak = r.iter().fold(0.0_f64, |a, b| a.max(b.abs()));
+    let error = |dt: f64, period: bool| {
+        let per_ms = (1e-3 / dt).round() as u64;
+        let x = mid(&run(&at(dt, period), 1.0, per_ms));
+        assert_eq!(x.len(), r.len());
+        let d: Vec<f64> = x.iter().zip(&r).map(|(a, b)| a - b).collect();
+        rms(&d) / peak
+    };
+    let (plain, corrected) = (error(2.5e-4, false), error(2.5e-4, true));
+    let fine = error(1e-4, true);
+    eprintln!(
+        "against the plain rule at 1e-5 s: plain at 2.5e-4 s {:.3} %, corrected {:.3} %, corrected at 1e-4 s {:.3} %",
+        100.0 * plain,
+        100.0 * corrected,
+        100.0 * fine
+    );
+    assert!(plain > 0.005, "the plain rule's error at 2.5e-4 s: {plain}");
+    assert!(
+        corrected <= 0.2 * plain && corrected <= 0.005,
+        "{corrected} against {plain}"
+    );
+    assert!(fine <= 0.001, "corrected at 1e-4 s: {fine}");
+
+    let modes = |period: bool| {
+        modal_analysis(&at(2.5e-4, period), 0.0)
+            .unwrap()
+            .modes
+            .iter()
+            .map(|m| m.frequency_hz)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(modes(true), modes(false), "the modes are the links' own");
+
+    let Err(refused) = Simulator::new(&at(5e-4, true)) else {
+        panic!("5e-4 s with the period correction must be refused");
+    };
+    let text = format!("{refused:#}");
+    assert!(
+        text.contains("period_correction at dt = 0.0005 s"),
+        "{text}"
+    );
+}

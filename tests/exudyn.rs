@@ -62,12 +62,24 @@ fn ours_at(formulation: FormulationKind, n_rod: i64, dt: f64) -> Vec<(f64, f64, 
 
 /// As [`ours_at`], with generalized-α's ρ∞ `rho`.
 fn ours_with(formulation: FormulationKind, n_rod: i64, dt: f64, rho: f64) -> Vec<(f64, f64, f64)> {
+    ours_full(formulation, n_rod, dt, rho, false)
+}
+
+/// As [`ours_with`], with the period correction where `period` is true.
+fn ours_full(
+    formulation: FormulationKind,
+    n_rod: i64,
+    dt: f64,
+    rho: f64,
+    period: bool,
+) -> Vec<(f64, f64, f64)> {
     let cfg = ModelConfig::paper_max_stiffness()
         .edited(|r| {
             r.mesh.n_rod = n_rod;
             r.formulation = formulation;
             r.dt = dt;
             r.spectral_radius = rho;
+            r.period_correction = period;
         })
         .unwrap();
     let per_ms = (1e-3 / dt).round() as u64;
@@ -155,6 +167,37 @@ fn coupled_is_closer_to_exudyn_than_ked() {
             at[1]
         );
         assert!(at[2] <= 0.005 && at[1] <= 1e-3, "n_rod {n_rod}: {at:?}");
+    }
+
+    // The period correction (model key period_correction): the plain
+    // rule's error at these steps is the first mode's period elongation
+    // (the work-precision bench prints its spectrum), which the corrected
+    // mass cancels to the next order. At 2.5·10⁻⁴ and 1/3000 s on the
+    // converged mesh it must stay within the same budget, 0.5 % RMS and
+    // 1e-3 rad, where the plain rule is 1 % and more, and be at least 3
+    // times closer than the plain rule at the same step. Measured 0.100 %
+    // and 0.236 % RMS (plain 1.5 % and 2.3 %).
+    for dt in [2.5e-4, 1.0 / 3000.0] {
+        let corrected = distance(
+            &ours_full(FormulationKind::Coupled, 8, dt, 1.0, true),
+            &reference,
+        );
+        let plain = distance(&ours_at(FormulationKind::Coupled, 8, dt), &reference);
+        eprintln!(
+            "  period-corrected at {dt:e} s, n_rod = 8: RMS {:.3} % (plain {:.3} %), max {:.3} %, |Δφ(2 s)| {:.1e} rad",
+            100.0 * corrected[2],
+            100.0 * plain[2],
+            100.0 * corrected[3],
+            corrected[1]
+        );
+        assert!(
+            corrected[2] <= 0.005 && corrected[1] <= 1e-3,
+            "{dt}: {corrected:?}"
+        );
+        assert!(
+            3.0 * corrected[2] <= plain[2],
+            "{dt}: {corrected:?} against plain {plain:?}"
+        );
     }
 }
 

@@ -227,6 +227,14 @@ pub struct RawModel {
     /// decay by ρ∞ a step, and the rule stays second order.
     #[serde(default = "newmark_radius")]
     pub spectral_radius: f64,
+    /// The coupled formulation's links take an algorithmic mass
+    /// M − (Δt²/6) K + b₄Δt⁴ K D⁻¹ K in their inertia, which cancels
+    /// Newmark's period elongation of the resolved modes to the next order
+    /// and keeps the unresolved ones stable (docs/engine.md); false (the
+    /// default) is the plain rule. Needs `formulation: coupled` and
+    /// `spectral_radius: 1`.
+    #[serde(default)]
+    pub period_correction: bool,
     /// Initial crank state.
     #[serde(default)]
     pub initial: InitialConfig,
@@ -357,6 +365,20 @@ impl TryFrom<RawModel> for ModelConfig {
                 "must be from 0 to 1 (1: Newmark's average acceleration, no numerical damping)",
             ));
         }
+        if raw.period_correction && raw.formulation != FormulationKind::Coupled {
+            return Err(invalid(
+                "period_correction",
+                raw.period_correction,
+                "needs formulation: coupled (KED's error is its model's, not its step's)",
+            ));
+        }
+        if raw.period_correction && raw.spectral_radius != 1.0 {
+            return Err(invalid(
+                "period_correction",
+                raw.period_correction,
+                "needs spectral_radius: 1 (its coefficient is Newmark's average acceleration's period error)",
+            ));
+        }
         finite("initial.angle", raw.initial.angle)?;
         finite("initial.speed", raw.initial.speed)?;
         non_negative("load.crank_viscous", raw.load.crank_viscous)?;
@@ -430,6 +452,7 @@ impl ModelConfig {
             },
             dt: paper::DT,
             spectral_radius: 1.0,
+            period_correction: false,
             initial: InitialConfig::default(),
             formulation: FormulationKind::Ked,
             load: LoadConfig::default(),
@@ -490,6 +513,11 @@ impl ModelConfig {
         Newmark::generalized_alpha(self.raw.spectral_radius)
     }
 
+    /// Whether the coupled links take the period-correcting mass.
+    pub fn period_correction(&self) -> bool {
+        self.raw.period_correction
+    }
+
     /// Rayleigh damping.
     pub fn rayleigh(&self) -> Rayleigh {
         Rayleigh {
@@ -537,7 +565,7 @@ mod tests {
     fn impossible_values_name_their_key() {
         let base = ModelConfig::paper_max_stiffness();
         type Edit = fn(&mut RawModel);
-        let cases: [(Edit, &str); 16] = [
+        let cases: [(Edit, &str); 18] = [
             (|r| r.crank.length = -0.1, "crank.length"),
             (|r| r.rod.area = 0.0, "rod.area"),
             (|r| r.rod.youngs_modulus = f64::NAN, "rod.youngs_modulus"),
@@ -550,6 +578,15 @@ mod tests {
             (|r| r.spectral_radius = 1.5, "spectral_radius"),
             (|r| r.spectral_radius = -0.1, "spectral_radius"),
             (|r| r.spectral_radius = f64::NAN, "spectral_radius"),
+            (|r| r.period_correction = true, "period_correction"),
+            (
+                |r| {
+                    r.period_correction = true;
+                    r.formulation = FormulationKind::Coupled;
+                    r.spectral_radius = 0.8;
+                },
+                "period_correction",
+            ),
             (|r| r.damping.beta = -1.0, "damping.beta"),
             (|r| r.slider.mass = -0.2, "slider.mass"),
             (|r| r.load.crank_viscous = -1e-3, "load.crank_viscous"),

@@ -28,6 +28,15 @@ pub enum StartError {
     /// definite (impossible for a checked config; reported, not assumed).
     #[error("the initial mass matrix is not positive definite")]
     Mass(#[source] NotPositiveDefinite),
+    /// `period_correction` at this step makes the mechanism's mass
+    /// indefinite at some crank angle (checked at the start over a turn).
+    #[error("period_correction at dt = {dt} s makes the mechanism's mass indefinite at crank angle {phi:.3} rad: take a smaller dt (the rod's bending mass falls towards a third in the modes the step does not resolve, and they couple to the mechanism's rigid motion)")]
+    PeriodCorrection {
+        /// The step, s.
+        dt: f64,
+        /// The first crank angle where it is, rad.
+        phi: f64,
+    },
     /// A start state has the wrong number of values.
     #[error("a start state needs {expected} values per vector, not {got}")]
     Shape {

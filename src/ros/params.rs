@@ -832,6 +832,6 @@ mod tests {
             Some(ParameterValue::Boolean(false))
         );
         assert_eq!(get("node.ack_window"), Some(ParameterValue::Double(60.0)));
-        assert_eq!(p.len(), 66);
+        assert_eq!(p.len(), 67);
     }
 }

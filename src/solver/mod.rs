@@ -5,4 +5,5 @@ pub mod dense;
 pub mod modes;
 pub mod newmark;
 pub mod panel;
+pub mod period;
 pub mod rigid;

@@ -223,6 +223,31 @@ pub struct FrameMotion {
 }
 
 impl Body {
+    /// The link's elastic mass (with the tip mass) and stiffness over its
+    /// coordinates, dense: for start-up work (allocates).
+    pub fn dense_matrices(&self) -> (nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>) {
+        let n = self.n;
+        let (mut m, mut k) = (
+            nalgebra::DMatrix::zeros(n, n),
+            nalgebra::DMatrix::zeros(n, n),
+        );
+        for e in 0..self.elements {
+            for i in 0..6 {
+                for j in 0..6 {
+                    let (ci, cj) = (self.coord[3 * e + i], self.coord[3 * e + j]);
+                    if ci != HELD && cj != HELD {
+                        m[(ci, cj)] += self.m_e[i][j];
+                        k[(ci, cj)] += self.k_e[i][j];
+                    }
+                }
+            }
+        }
+        if self.tip_p != HELD {
+            m[(self.tip_p, self.tip_p)] += self.tip_mass;
+        }
+        (m, k)
+    }
+
     /// The invariants of a uniform link of `length`, `props`, `elements`
     /// elements in the given frame, with `tip_mass` at its last node.
     pub fn new(

@@ -153,6 +153,10 @@ struct Part {
     /// E over the boundary coordinates (row-major).
     e_bb: Vec<f64>,
     cond: Condensed,
+    /// The period-correcting mass ΔM = M′ − M over the link's coordinates
+    /// (row-major), where the config asks for it
+    /// ([`crate::solver::period`]).
+    dm: Option<Vec<f64>>,
     /// Scratch: interior right-hand side, t = Uᵀ E⁻¹ r, coefficients C Δξ.
     ri: Vec<f64>,
     t: Vec<f64>,

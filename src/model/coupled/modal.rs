@@ -75,6 +75,9 @@ impl Coupled {
             .edited(|r| {
                 r.initial.angle = phi;
                 r.initial.speed = 0.0;
+                // The physical modes: the step's algorithmic mass is not
+                // the links'.
+                r.period_correction = false;
             })
             .map_err(|_| ModesError::MassNotPositiveDefinite)?;
         let mut c = Coupled::new(&cfg).map_err(|_| ModesError::MassNotPositiveDefinite)?;
@@ -119,13 +122,24 @@ impl Coupled {
             .sum()
     }
 
-    /// Total mechanical energy: kinetic (½ żᵀM̂ż) plus strain (with the
-    /// geometric part), J. Allocates (a check, not a step).
+    /// Total mechanical energy: kinetic (½ żᵀM̂ż, the physical mass, not
+    /// the period correction's) plus strain (with the geometric part), J.
+    /// Allocates (a check, not a step).
     ///
     /// # Errors
     /// If the configuration does not close.
     pub fn energy(&mut self) -> Result<(f64, f64), hub::NoClosure> {
-        let m = self.mass_matrix()?;
+        let mut m = self.mass_matrix()?;
+        for part in [&self.crank, &self.rod] {
+            if let Some(dm) = &part.dm {
+                let n = part.body.n;
+                for i in 0..n {
+                    for j in 0..n {
+                        m[(part.offset + i, part.offset + j)] -= dm[i * n + j];
+                    }
+                }
+            }
+        }
         let zd = DVector::from_column_slice(&self.zd);
         let t = 0.5 * zd.dot(&(&m * &zd));
         let u = self.crank.body.strain_energy(self.crank.coords(&self.z))

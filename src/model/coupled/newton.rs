@@ -39,7 +39,8 @@ use crate::solver::dense::ldlt_solve;
 impl Part {
     /// The link's condensation: interior E, the hub coordinates it holds
     /// (`hub(node, component)`), and extra coupling columns `extra` (each a
-    /// vector over the link's coordinates) before the boundary columns.
+    /// vector over the link's coordinates) before the boundary columns;
+    /// with `dm` (over the link's coordinates, row-major), E + ΔM.
     pub(super) fn new(
         body: Body,
         offset: usize,
@@ -47,6 +48,7 @@ impl Part {
         frame: Frame,
         (cm, ck): (f64, f64),
         extra: &[&[f64]],
+        dm: Option<Vec<f64>>,
     ) -> Result<Self, NotPositiveDefinite> {
         let last = body.elements;
         let layout = LinkLayout::new(last, |node, c| {
@@ -58,7 +60,7 @@ impl Part {
                 Kind::Interior
             }
         });
-        let part = layout.assemble(&effective(&body.m_e, &body.k_e, cm, ck));
+        let mut part = layout.assemble(&effective(&body.m_e, &body.k_e, cm, ck));
         let zi = |d: usize| offset + body.coord[d];
         let interior: Vec<usize> = layout.interior().iter().map(|&d| zi(d)).collect();
         let boundary: Vec<usize> = layout.boundary().iter().map(|&d| zi(d)).collect();
@@ -69,6 +71,33 @@ impl Part {
         for (i, &d) in layout.boundary().iter().enumerate() {
             if body.coord[d] == body.tip_p {
                 e_bb[i * nb + i] += cm * body.tip_mass;
+            }
+        }
+        if let Some(dm) = &dm {
+            // ΔM is dense over the link: the interior band becomes full.
+            let n = body.n;
+            let at = |a: usize, b: usize| dm[body.coord[a] * n + body.coord[b]];
+            let (int, bnd) = (layout.interior(), layout.boundary());
+            let old = &part.ii;
+            let mut ii = crate::fem::band::SymBand::new(ni, ni.saturating_sub(1));
+            for p in 0..ni {
+                for q in 0..=p {
+                    let v = if p - q <= old.half_bandwidth() {
+                        old.get(p, q)
+                    } else {
+                        0.0
+                    };
+                    ii.add(p, q, v + at(int[p], int[q]));
+                }
+            }
+            part.ii = ii;
+            for (q, &bq) in bnd.iter().enumerate() {
+                for (p, &ip) in int.iter().enumerate() {
+                    part.ib[q * ni + p] += at(ip, bq);
+                }
+                for (p, &bp) in bnd.iter().enumerate() {
+                    e_bb[p * nb + q] += at(bp, bq);
+                }
             }
         }
         let k = extra.len() + nb;
@@ -85,6 +114,7 @@ impl Part {
             boundary,
             e_bb,
             cond,
+            dm,
             ri: vec![0.0; ni],
             t: vec![0.0; k],
             c: vec![0.0; k],

@@ -92,6 +92,16 @@ impl Coupled {
         let res = &mut self.res;
         res[cp.offset..cp.offset + cp.body.n].copy_from_slice(&self.fc.f_q);
         res[rp.offset..rp.offset + rp.body.n].copy_from_slice(&self.fr.f_q);
+        // The period-correcting mass's part of the inertia, ΔM q̈.
+        for part in [cp, rp] {
+            if let Some(dm) = &part.dm {
+                let n = part.body.n;
+                let q = &zdd[part.offset..part.offset + n];
+                for (i, row) in dm.chunks_exact(n).enumerate() {
+                    res[part.offset + i] += row.iter().zip(q).map(|(a, b)| a * b).sum::<f64>();
+                }
+            }
+        }
         // Hub rows: the crank's own, plus the rod's frame forces through
         // R(ξ) and ψ(ξ), minus the applied forces.
         let fr_global = hub.from_rod(self.fr.f_r);

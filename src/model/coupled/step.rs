@@ -11,7 +11,7 @@
 //! finite and closes the guide. The start is consistent: z̈₀ solves
 //! M̂ z̈₀ = −res(z₀, ż₀, 0).
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 use super::body::{Body, Forces, Frame, HELD};
 use super::hub::{Angle, Hub};
@@ -61,6 +61,44 @@ impl Coupled {
             config.slider.mass,
         );
         let (n_c, n_r) = (crank_body.n, rod_body.n);
+        // The period-correcting mass of each link, where asked for.
+        let correction = |b: &Body| -> Result<Option<Vec<f64>>, StartError> {
+            if !config.period_correction() {
+                return Ok(None);
+            }
+            // Bending only (v, θ): the link frame decouples it from the axial
+            // part, which with the slider's mass on p_B takes the
+            // mechanism's rigid motion through the guide; corrected too,
+            // that made the run diverge within 0.1 s at 10⁻⁴ s. The axial
+            // modes (the slider on the rod, 1.9 kHz; 34 kHz) are not what
+            // the midspan deflection's error is made of.
+            let (m, k) = b.dense_matrices();
+            let bend: Vec<usize> = (0..b.n).filter(|&c| !b.slot[c].is_multiple_of(3)).collect();
+            let pick = |a: &DMatrix<f64>| {
+                DMatrix::from_fn(bend.len(), bend.len(), |i, j| a[(bend[i], bend[j])])
+            };
+            let sub = crate::solver::period::correction(&pick(&m), &pick(&k), dt).ok_or(
+                StartError::Mass(NotPositiveDefinite {
+                    row: 0,
+                    pivot: f64::NAN,
+                }),
+            )?;
+            let mut dm = vec![0.0; b.n * b.n];
+            for (i, &ci) in bend.iter().enumerate() {
+                for (j, &cj) in bend.iter().enumerate() {
+                    dm[ci * b.n + cj] = sub[(i, j)];
+                }
+            }
+            Ok(Some(dm))
+        };
+        // The rod only: its chord frame holds both ends' transverse
+        // motion, so no elastic shape mimics the frame's rigid motion and
+        // the mechanism's mass stays positive definite with M′ ≥ M/3; the
+        // crank's frame is clamped at O, where the tip's (v, θ) nearly are
+        // the crank's rotation, and there M′ < M turns the whole mass
+        // indefinite. The crank's modes (17.5 kHz and up) are resolved by
+        // no step a plant takes: there is no period to correct.
+        let (dm_c, dm_r) = (None, correction(&rod_body)?);
         let sbar_c = crank_body.s.clone();
         let crank = Part::new(
             crank_body,
@@ -69,6 +107,7 @@ impl Coupled {
             Frame::Clamped,
             (cm, ck),
             &[&sbar_c],
+            dm_c,
         )
         .map_err(StartError::Mass)?;
         let (sa, st, sr) = (
@@ -83,6 +122,7 @@ impl Coupled {
             Frame::Chord,
             (cm, ck),
             &[&sa, &st, &sr],
+            dm_r,
         )
         .map_err(StartError::Mass)?;
         let hub_at = [0, crank.boundary[0], crank.boundary[1], rod.boundary[0]];
@@ -127,8 +167,29 @@ impl Coupled {
             dof_names,
             node_info,
         };
+        if c.rod.dm.is_some() {
+            c.check_corrected_mass()?;
+        }
         c.reset()?;
         Ok(c)
+    }
+
+    /// The mechanism's mass with the period correction is positive
+    /// definite at every crank angle of a turn (72 of them, the links at
+    /// rest): M′ ≥ M/3 holds for the rod alone, but the rod's bending
+    /// couples to the mechanism's rigid motion, and a large step can turn
+    /// the whole indefinite. Leaves the state to be reset.
+    fn check_corrected_mass(&mut self) -> Result<(), StartError> {
+        for k in 0..72 {
+            let phi = std::f64::consts::TAU * f64::from(k) / 72.0;
+            self.z.fill(0.0);
+            self.z[0] = phi;
+            let definite = self.mass_matrix().is_ok_and(|m| m.cholesky().is_some());
+            if !definite {
+                return Err(StartError::PeriodCorrection { dt: self.dt, phi });
+            }
+        }
+        Ok(())
     }
 
     /// Starts again from the configured crank state (or the drive's) with
