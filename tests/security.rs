@@ -376,18 +376,29 @@ fn rustdds_reads(domain: u16, ks: &Path) -> RustDdsReads {
                 reliable(10),
             )
             .unwrap();
+        // wait_for_service sees the server's endpoints, not that its reply
+        // writer has matched this client's reader: under DDS Security each
+        // match waits for its own handshake, and a reply sent before it is
+        // lost. A lost call is asked again (a reset is idempotent) until
+        // one is answered or the limit passes.
         let reset = async {
             client.wait_for_service(&peer.node).await;
-            client
-                .async_call_service(Padded::new(TriggerRequest::default(), true))
-                .await
+            loop {
+                let call = client.async_call_service(Padded::new(TriggerRequest::default(), true));
+                match tokio::time::timeout(Duration::from_secs(5), call).await {
+                    Ok(Ok(r)) => return r,
+                    // Refused at once (no match yet): not a hot loop.
+                    Ok(Err(_)) => tokio::time::sleep(Duration::from_millis(100)).await,
+                    Err(_) => {}
+                }
+            }
         };
         let reset = match tokio::time::timeout(limit, reset).await {
-            Ok(Ok(r)) => {
+            Ok(r) => {
                 assert!(r.success, "{r:?}");
                 Some(encode(&r).unwrap().len())
             }
-            _ => None,
+            Err(_) => None,
         };
         RustDdsReads {
             diagnostics,
