@@ -227,12 +227,12 @@ pub struct RawModel {
     /// decay by ρ∞ a step, and the rule stays second order.
     #[serde(default = "newmark_radius")]
     pub spectral_radius: f64,
-    /// The coupled formulation's links take an algorithmic mass
-    /// M − (Δt²/6) K + b₄Δt⁴ K D⁻¹ K in their inertia, which cancels
-    /// Newmark's period elongation of the resolved modes to the next order
-    /// and keeps the unresolved ones stable (docs/engine.md); false (the
-    /// default) is the plain rule. Needs `formulation: coupled` and
-    /// `spectral_radius: 1`.
+    /// The coupled formulation's rod takes the algorithmic mass
+    /// M − (Δt²/6) K (M + ¼Δt² K)⁻¹ M over its bending coordinates
+    /// ([`crate::solver::period`]), which cancels Newmark's period
+    /// elongation of the resolved modes to the next order (docs/engine.md);
+    /// false (the default) is the plain rule. Needs `formulation: coupled`
+    /// and `spectral_radius: 1`.
     #[serde(default)]
     pub period_correction: bool,
     /// Initial crank state.

@@ -10,7 +10,6 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::body::HELD;
 use super::hub;
 use super::residual::Which;
 use super::Coupled;
@@ -49,17 +48,10 @@ impl Coupled {
         let n = self.z.len();
         let mut k = DMatrix::zeros(n, n);
         for part in [&self.crank, &self.rod] {
-            let b = &part.body;
-            for e in 0..b.elements {
-                for i in 0..6 {
-                    for j in 0..6 {
-                        let (ci, cj) = (b.coord[3 * e + i], b.coord[3 * e + j]);
-                        if ci != HELD && cj != HELD {
-                            k[(part.offset + ci, part.offset + cj)] += b.k_e[i][j];
-                        }
-                    }
-                }
-            }
+            let (_, kb) = part.body.dense_matrices();
+            let n = part.body.n;
+            k.view_mut((part.offset, part.offset), (n, n))
+                .copy_from(&kb);
         }
         k
     }

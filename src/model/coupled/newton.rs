@@ -78,16 +78,11 @@ impl Part {
             let n = body.n;
             let at = |a: usize, b: usize| dm[body.coord[a] * n + body.coord[b]];
             let (int, bnd) = (layout.interior(), layout.boundary());
-            let old = &part.ii;
             let mut ii = crate::fem::band::SymBand::new(ni, ni.saturating_sub(1));
             for p in 0..ni {
                 for q in 0..=p {
-                    let v = if p - q <= old.half_bandwidth() {
-                        old.get(p, q)
-                    } else {
-                        0.0
-                    };
-                    ii.add(p, q, v + at(int[p], int[q]));
+                    // get is 0 outside the old band.
+                    ii.add(p, q, part.ii.get(p, q) + at(int[p], int[q]));
                 }
             }
             part.ii = ii;

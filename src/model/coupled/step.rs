@@ -91,14 +91,13 @@ impl Coupled {
             }
             Ok(Some(dm))
         };
-        // The rod only: its chord frame holds both ends' transverse
-        // motion, so no elastic shape mimics the frame's rigid motion and
-        // the mechanism's mass stays positive definite with M′ ≥ M/3; the
-        // crank's frame is clamped at O, where the tip's (v, θ) nearly are
-        // the crank's rotation, and there M′ < M turns the whole mass
-        // indefinite. The crank's modes (17.5 kHz and up) are resolved by
-        // no step a plant takes: there is no period to correct.
-        let (dm_c, dm_r) = (None, correction(&rod_body)?);
+        // The rod only: the crank's frame is clamped at O, where its tip's
+        // (v, θ) nearly are the crank's rotation, and there M′ < M turned
+        // the whole mass indefinite at the start; and the crank's modes
+        // (17.5 kHz and up) are resolved by no step a plant takes: there
+        // is no period to correct. The rod's bending couples to the rigid
+        // motion too, more weakly: `check_corrected_mass` checks the whole.
+        let dm_r = correction(&rod_body)?;
         let sbar_c = crank_body.s.clone();
         let crank = Part::new(
             crank_body,
@@ -107,7 +106,7 @@ impl Coupled {
             Frame::Clamped,
             (cm, ck),
             &[&sbar_c],
-            dm_c,
+            None,
         )
         .map_err(StartError::Mass)?;
         let (sa, st, sr) = (
