@@ -52,7 +52,7 @@ fn record(c: &mut Criterion) {
                     BagWriter::create(&dir.path().join("bench"), false, zstd, "").expect("bag");
                 // The topics of a tick, registered as the recorder does.
                 for spec in &TOPICS[..4] {
-                    w.add_topic(spec.bag_topic(&spec.resolve(&names), 10))
+                    w.add_topic(spec.bag_topic(&spec.resolve(&names), &spec.qos(10)))
                         .expect("topic");
                 }
                 let t0 = Instant::now();

@@ -12,7 +12,10 @@
 //! request over the whole bench, as node_bench does). Rig k of N ticks at
 //! k/N of the period past the whole milliseconds (`node.tick_phase_us`),
 //! as a lab gives its rigs phases apart; BENCH_UNPHASED=1 lets each count
-//! from its own start instead. Per N, over the run after a 2-s
+//! from its own start instead. BENCH_QOS=best_effort runs the state and
+//! the commands best effort, as a fieldbus carries cyclic data: each
+//! node's mechanism_state through `qos_overrides`, its controller's
+//! reader and writer alike. Per N, over the run after a 2-s
 //! warm-up, from each node's /diagnostics reports (1 s apart): the worst
 //! tick lateness p99 of any node, the overruns of all nodes and of the worst one, the lowest
 //! tick rate and real-time factor, and the states the controllers
@@ -31,7 +34,7 @@ use std::time::{Duration, Instant};
 use flexcrank::ros::msgs::{DiagnosticArray, Float64, MechanismState};
 use flexcrank::ros::node::make_context;
 use flexcrank::ros::pacer::{hold_cpu_latency, measure_wakeups, pin_to, Pacer, LATENCY_DEVICE};
-use flexcrank::ros::peer::{diag_number, node, topic};
+use flexcrank::ros::peer::{diag_number, node, topic, topic_with};
 use futures::StreamExt;
 
 const DOMAIN: u16 = 91;
@@ -42,7 +45,7 @@ const CONTROLLER_CPU: usize = 1;
 /// Rig `k` of `n`, its ticks at k/n of the period past the whole
 /// milliseconds (`node.tick_phase_us`), or counted from its own start
 /// where `phased` is false.
-fn start(k: usize, n: usize, phased: bool) -> Child {
+fn start(k: usize, n: usize, phased: bool, best_effort: bool) -> Child {
     let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/config/hil.yaml");
     // taskset: this process's threads are pinned to the controllers' CPU,
     // which a child would inherit; the node's own node.cpu_affinity then
@@ -54,6 +57,14 @@ fn start(k: usize, n: usize, phased: bool) -> Child {
         .arg(format!("__ns:=/rig{k}"))
         .args(["-p", &format!("node.cpu_affinity:=[{PLANT_CPU}]")])
         .args(["-p", "node.command_timeout:=10.0"])
+        .args(if best_effort {
+            vec![
+                "-p".to_string(),
+                format!("qos_overrides./rig{k}/mechanism_state.publisher.reliability:=best_effort"),
+            ]
+        } else {
+            vec![]
+        })
         .args([
             "-p",
             &format!(
@@ -103,8 +114,13 @@ struct Run {
     reports: usize,
 }
 
-async fn run(n: usize, seconds: f64, phased: bool) -> Run {
-    let mut children: Vec<Child> = (0..n).map(|k| start(k, n, phased)).collect();
+async fn run(n: usize, seconds: f64, phased: bool, best_effort: bool) -> Run {
+    let mut children: Vec<Child> = (0..n).map(|k| start(k, n, phased, best_effort)).collect();
+    let qos = if best_effort {
+        flexcrank::ros::topics::best_effort(10)
+    } else {
+        flexcrank::ros::topics::reliable(10)
+    };
     let ctx = make_context(DOMAIN, false).expect("a DDS context");
     let mut diag_node = node(&ctx, "capacity_diagnostics").expect("a node");
     let td = topic(
@@ -123,18 +139,20 @@ async fn run(n: usize, seconds: f64, phased: bool) -> Run {
     let mut started = Vec::new();
     for k in 0..n {
         let mut nd = node(&ctx, &format!("capacity_controller_{k}")).expect("a node");
-        let tc = topic(
+        let tc = topic_with(
             &nd,
             &format!("/rig{k}/torque_command"),
             "std_msgs",
             "Float64",
+            &qos,
         )
         .expect("topic");
-        let tm = topic(
+        let tm = topic_with(
             &nd,
             &format!("/rig{k}/mechanism_state"),
             "flexcrank_msgs",
             "MechanismState",
+            &qos,
         )
         .expect("topic");
         let cmd = nd
@@ -384,6 +402,14 @@ fn main() {
     pin_to(&[CONTROLLER_CPU]).expect("pin the controllers");
     let rt = tokio::runtime::Runtime::new().expect("a tokio runtime");
     let phased = std::env::var("BENCH_UNPHASED").is_err();
+    let best_effort = match std::env::var("BENCH_QOS").as_deref() {
+        Err(_) | Ok("reliable") => false,
+        Ok("best_effort") => true,
+        Ok(other) => panic!("BENCH_QOS: reliable or best_effort, not {other}"),
+    };
+    if best_effort {
+        println!("state and commands best effort (qos_overrides)");
+    }
     if phased {
         println!("rig k of N ticks at k/N of the period past the whole milliseconds (node.tick_phase_us)");
     } else {
@@ -392,7 +418,7 @@ fn main() {
     let mut fits = 0;
     let mut fits_now = 0;
     for &n in &ns {
-        let r = rt.block_on(run(n, seconds, phased));
+        let r = rt.block_on(run(n, seconds, phased, best_effort));
         let ok =
             r.lateness_p99_worst <= 1.1 * bare_p99.max(1.0) && r.overruns_worst <= bare_late as f64;
         println!(

@@ -19,7 +19,8 @@
 //!   5·10⁻⁴ and 10⁻³ s, the coupled one with generalized-α at
 //!   config/hil.yaml's ρ∞ = 0.8, and the coupled one with the period
 //!   correction (`period_correction`) at the divisors of 1 ms up to
-//!   5·10⁻⁴ s (which its start refuses). Each a whole command (`simulate`, the script) over
+//!   5·10⁻⁴ s (which its start refuses), the last also with a Newton
+//!   tolerance of 10⁻⁶ (`newton_tolerance`) instead of 10⁻⁹. Each a whole command (`simulate`, the script) over
 //!   2 s with a CSV row every 1 ms, timed from start to exit; ROUNDS
 //!   rounds (default 3), every case once per round, the best time kept.
 //! - **The errors:** rms and max of mid_defl's difference from the
@@ -54,21 +55,31 @@ const GOAL_RMS: f64 = 0.5;
 /// A tighter accuracy, where the period correction's order shows more.
 const FINE_RMS: f64 = 0.1;
 /// flexcrank's series: name, formulation, spectral radius, period
-/// correction.
-const FLEX_CODES: [(&str, &str, f64, bool); 4] = [
-    ("flexcrank coupled, n_rod = 8", "coupled", 1.0, false),
-    ("flexcrank KED, n_rod = 8", "ked", 1.0, false),
+/// correction, Newton tolerance (None: the default 10⁻⁹).
+type Series = (&'static str, &'static str, f64, bool, Option<f64>);
+const FLEX_CODES: [Series; 5] = [
+    ("flexcrank coupled, n_rod = 8", "coupled", 1.0, false, None),
+    ("flexcrank KED, n_rod = 8", "ked", 1.0, false, None),
     (
         "flexcrank coupled, rho_inf 0.8, n_rod = 8",
         "coupled",
         0.8,
         false,
+        None,
     ),
     (
         "flexcrank coupled, period-corrected, n_rod = 8",
         "coupled",
         1.0,
         true,
+        None,
+    ),
+    (
+        "flexcrank coupled, period-corrected, Newton 1e-6, n_rod = 8",
+        "coupled",
+        1.0,
+        true,
+        Some(1e-6),
     ),
 ];
 
@@ -167,7 +178,7 @@ fn run(program: &str, args: &[String]) -> Result<f64, String> {
 /// The preset at n_rod = 8, in formulation `f`, at step `h`, with
 /// spectral radius `rho` (1: Newmark) and the period correction where
 /// `period`.
-fn config(dir: &Path, f: &str, h: f64, rho: f64, period: bool) -> PathBuf {
+fn config(dir: &Path, f: &str, h: f64, rho: f64, period: bool, tol: Option<f64>) -> PathBuf {
     let text = std::fs::read_to_string(repo().join("config/paper-max-stiffness.yaml"))
         .expect("the preset");
     let mut out = String::new();
@@ -182,6 +193,9 @@ fn config(dir: &Path, f: &str, h: f64, rho: f64, period: bool) -> PathBuf {
             out.push_str(&format!("{indent}dt: {h:e}\n"));
             out.push_str(&format!("{indent}spectral_radius: {rho}\n"));
             out.push_str(&format!("{indent}period_correction: {period}\n"));
+            if let Some(t) = tol {
+                out.push_str(&format!("{indent}newton_tolerance: {t:e}\n"));
+            }
             dt = true;
         } else if trimmed.starts_with("formulation:") {
             out.push_str(&format!("{indent}formulation: {f}\n"));
@@ -195,7 +209,7 @@ fn config(dir: &Path, f: &str, h: f64, rho: f64, period: bool) -> PathBuf {
         rod && dt && form,
         "the preset has n_rod, dt and formulation keys"
     );
-    let path = dir.join(format!("{f}-{rho}-{period}-{h:e}.yaml"));
+    let path = dir.join(format!("{f}-{rho}-{period}-{tol:?}-{h:e}.yaml"));
     std::fs::write(&path, out).expect("write a config");
     path
 }
@@ -259,15 +273,15 @@ fn main() {
             csv,
         });
     }
-    for (code, f, rho, period) in FLEX_CODES {
+    for (code, f, rho, period, tol) in FLEX_CODES {
         let steps: &[f64] = if period {
             &CORRECTED_STEPS
         } else {
             &FLEX_STEPS
         };
         for &h in steps {
-            let csv = dir.join(format!("{f}-{rho}-{period}-{h:e}.csv"));
-            let cfg = config(&dir, f, h, rho, period);
+            let csv = dir.join(format!("{f}-{rho}-{period}-{tol:?}-{h:e}.csv"));
+            let cfg = config(&dir, f, h, rho, period, tol);
             cases.push(Case {
                 code,
                 h,
@@ -384,7 +398,7 @@ fn main() {
     // tighter 0.1 %.
     for goal in [GOAL_RMS, FINE_RMS] {
         let exu = cheapest("Exudyn (ANCF, 8 elements)", goal);
-        for (code, _, _, _) in FLEX_CODES {
+        for (code, ..) in FLEX_CODES {
             match (cheapest(code, goal), exu) {
                 (Some(f), Some(e)) => println!(
                     "at {goal} % rms: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
@@ -501,6 +515,10 @@ fn plot(path: &Path, results: &[Measured]) {
         (
             "flexcrank coupled, period-corrected, n_rod = 8",
             RGBColor(230, 140, 20),
+        ),
+        (
+            "flexcrank coupled, period-corrected, Newton 1e-6, n_rod = 8",
+            RGBColor(20, 170, 170),
         ),
     ] {
         let pts: Vec<(f64, f64)> = results

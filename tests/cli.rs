@@ -415,7 +415,7 @@ fn exit_codes_follow_the_kind_of_error() {
     let spec = Topic::MechanismState.spec();
     let names = Names::new("flexcrank", &RosArgs::default());
     let t = w
-        .add_topic(spec.bag_topic(&spec.resolve(&names), 10))
+        .add_topic(spec.bag_topic(&spec.resolve(&names), &spec.qos(10)))
         .unwrap();
     let state = MechanismState {
         step: 100,

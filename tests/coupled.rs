@@ -737,3 +737,56 @@ fn the_period_correction_cancels_the_period_error_and_refuses_an_indefinite_mass
         "{text}"
     );
 }
+
+/// `newton_tolerance` trades the Newton iteration's own error for speed
+/// where the step's error is far larger. At 1/3000 s with the period
+/// correction (n_rod = 8, 1 s of the paper's torque law) the rule is off
+/// by 0.24 % RMS of mid_defl against Exudyn (tests/exudyn.rs); 10⁻⁶
+/// instead of the default 10⁻⁹ must move mid_defl by under a fifth of
+/// that (which adds at most 2 % to the total error if the two are
+/// uncorrelated, as a Newton residue and a period error are), and take
+/// under three quarters of the default's iterations (measured: moved by
+/// 0.035 % of the peak, 1.43 iterations a step against 2.39; the default
+/// itself is within 10⁻⁶ of the peak of a converged 10⁻¹²).
+#[test]
+fn a_looser_newton_tolerance_saves_iterations_within_the_steps_error() {
+    let at = |tol: Option<f64>| {
+        coupled(|r| {
+            r.mesh.n_rod = 8;
+            r.dt = 1.0 / 3000.0;
+            r.period_correction = true;
+            r.newton_tolerance = tol;
+        })
+    };
+    let (strict, loose) = (at(None), at(Some(1e-6)));
+    let mid = |cfg: &ModelConfig| {
+        run(cfg, 1.0, 3)
+            .iter()
+            .map(|s| s.mid_defl)
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (mid(&strict), mid(&loose));
+    let peak = a.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x - y).collect();
+    let moved = rms(&d) / peak;
+    let per_step = |cfg: &ModelConfig| {
+        let mut e = Coupled::new(cfg).unwrap();
+        let steps = 3000u64;
+        for k in 1..=steps {
+            e.step(k as f64 * cfg.dt, 0.0).unwrap();
+        }
+        e.iterations_taken() as f64 / steps as f64
+    };
+    let (n_strict, n_loose) = (per_step(&strict), per_step(&loose));
+    eprintln!(
+        "newton_tolerance 1e-6 at 1/3000 s: mid_defl moved by {:.4} % of its peak; {n_loose:.2} iterations a step against {n_strict:.2}",
+        100.0 * moved
+    );
+    assert!(moved < 0.2 * 2.4e-3, "{moved}");
+    assert!(n_loose < 0.75 * n_strict, "{n_loose} against {n_strict}");
+    let Err(e) = ModelConfig::paper_max_stiffness().edited(|r| r.newton_tolerance = Some(1e-6))
+    else {
+        panic!("KED has no Newton iteration: the key must be refused");
+    };
+    assert_eq!(e.key, "newton_tolerance");
+}

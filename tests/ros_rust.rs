@@ -8,7 +8,8 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use flexcrank::ros::msgs::{
-    DiagnosticStatus, Float64, JointState, MechanismState, TriggerRequest, TriggerResponse,
+    DiagnosticStatus, Float64, JointState, MechanismState, TFMessage, TriggerRequest,
+    TriggerResponse,
 };
 use flexcrank::ros::topics::{best_effort, reliable};
 use ros2_client::{Name, ServiceMapping, ServiceTypeName};
@@ -617,6 +618,38 @@ fn bad_ros_arguments_and_environment_exit_2() {
             None,
             "node.cpu_affinity",
         ),
+        // An override for a topic the node does not have (a typo), and
+        // for the side it does not have.
+        (
+            vec![
+                "node",
+                "--ros-args",
+                "-p",
+                "qos_overrides./joint_state.publisher.depth:=1",
+            ],
+            None,
+            "qos_overrides./joint_state",
+        ),
+        (
+            vec![
+                "node",
+                "--ros-args",
+                "-p",
+                "qos_overrides./joint_states.subscription.depth:=1",
+            ],
+            None,
+            "the node has a publisher on /joint_states",
+        ),
+        (
+            vec![
+                "node",
+                "--ros-args",
+                "-p",
+                "qos_overrides./joint_states.publisher.reliability:=sometimes",
+            ],
+            None,
+            "qos_overrides./joint_states.publisher.reliability",
+        ),
         // A CPU id a set can hold but this machine does not offer.
         (
             vec!["node", "--ros-args", "-p", "node.cpu_affinity:=[1000]"],
@@ -770,4 +803,105 @@ async fn saturated_controller_trips_at_the_models_edge() {
     let (code, _) = stop_in_async(&mut node, libc::SIGTERM);
     assert_eq!(code, Some(0), "{}", node.stderr());
     assert!(node.stderr().contains("simulation tripped"));
+}
+
+/// The volatile streams go out only while a reader subscribes, and
+/// `qos_overrides` set an endpoint's QoS.
+///
+/// On demand: the node runs half a second of simulated time (500 ticks
+/// at the default's 1 kHz) with a reader of mechanism_state and none of
+/// /tf; then a reader of /tf joins. A writer numbers its samples from 1,
+/// so the first /tf sample that reader gets, at tick k₁, would carry the
+/// number k₁ had the node written every tick; written only once the
+/// reader matched (after tick k₀, when it was created), it carries at
+/// most k₁ − k₀ + 1.
+///
+/// The override: joint_states best effort and keep-last 1, as the
+/// RustDDS discovery data of the peer reads the node's announcement; a
+/// best-effort reader gets its samples; mechanism_state stays reliable.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "starts DDS participants: run through tests/run (a loopback-only network namespace)"]
+async fn streams_go_out_on_demand_with_their_overridden_qos() {
+    use futures::StreamExt;
+    let mut node = start_node(
+        48,
+        &[
+            "--ros-args",
+            "-p",
+            "qos_overrides./joint_states.publisher.reliability:=best_effort",
+            "-p",
+            "qos_overrides./joint_states.publisher.depth:=1",
+        ],
+    );
+    let limit = Duration::from_secs(20);
+    let mut peer = RustPeer::new(48, "demand_peer");
+    let ms = peer.states("/mechanism_state");
+    let per_tick = default_steps_per_tick();
+    let s0 = next_where(&ms, limit, |m| m.step >= 500 * per_tick)
+        .await
+        .expect("mechanism_state past 500 ticks");
+    let k0 = (s0.step / per_tick) as i64;
+    let tf = peer.subscription::<TFMessage>("/tf", "tf2_msgs", "TFMessage", reliable(100));
+    let first = tokio::time::timeout(limit, async {
+        let s = tf.async_stream();
+        futures::pin_mut!(s);
+        loop {
+            if let Some(Ok(x)) = s.next().await {
+                return x;
+            }
+        }
+    })
+    .await
+    .expect("a /tf sample");
+    let (msg, info) = first;
+    let k1 = (msg.transforms[0].header.stamp.seconds() * 1000.0).round() as i64;
+    let seq = info.sequence_number();
+    assert!(k1 > k0, "tick {k1} after {k0}");
+    assert!(
+        (1..=k1 - k0 + 1).contains(&seq),
+        "the first /tf sample at tick {k1} is number {seq}: /tf went out before its reader joined after tick {k0}"
+    );
+
+    let js = peer.subscription::<JointState>(
+        "/joint_states",
+        "sensor_msgs",
+        "JointState",
+        best_effort(10),
+    );
+    next_where(&js, limit, |_| true)
+        .await
+        .expect("joint_states to a best-effort reader");
+    let writers = peer.context.domain_participant().discovered_writers();
+    let reliability = |topic: &str| {
+        writers
+            .iter()
+            .find(|w| w.publication_topic_data.topic_name == topic)
+            .map(|w| w.publication_topic_data.reliability)
+    };
+    assert!(
+        matches!(
+            reliability("rt/joint_states"),
+            Some(Some(ros2_client::ros2::policy::Reliability::BestEffort))
+        ),
+        "{:?}",
+        reliability("rt/joint_states")
+    );
+    assert!(
+        matches!(
+            reliability("rt/mechanism_state"),
+            Some(Some(
+                ros2_client::ros2::policy::Reliability::Reliable { .. }
+            ))
+        ),
+        "{:?}",
+        reliability("rt/mechanism_state")
+    );
+    peer.close().await;
+    let (code, _) = stop_in_async(&mut node, libc::SIGTERM);
+    assert_eq!(code, Some(0));
+    let err = node.stderr();
+    assert!(
+        err.contains("/joint_states (sensor_msgs/JointState, best effort"),
+        "{err}"
+    );
 }

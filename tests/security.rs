@@ -361,7 +361,7 @@ fn rustdds_reads(domain: u16, ks: &Path) -> RustDdsReads {
             "/robot_description",
             "std_msgs",
             "String",
-            Topic::RobotDescription.spec().qos(1),
+            flexcrank::ros::topics::profile(&Topic::RobotDescription.spec().qos(1)),
         );
         let description = common::next_where(&urdf, limit, |_| true)
             .await

@@ -91,7 +91,12 @@ impl SimBag {
             .iter()
             .filter(|s| s.cadence != Cadence::Events && s.enabled(&params.node, &stored.rig))
         {
-            let index = w.add_topic(spec.bag_topic(&spec.resolve(&names), params.node.depth()))?;
+            // The QoS the node would offer under the same parameters.
+            let resolved = spec.resolve(&names);
+            let qos = params
+                .qos_overrides
+                .endpoint(spec, &resolved, params.node.depth());
+            let index = w.add_topic(spec.bag_topic(&resolved, &qos))?;
             topics.push((spec.topic, index));
         }
         for &(topic, index) in &topics {

@@ -235,6 +235,16 @@ pub struct RawModel {
     /// and `spectral_radius: 1`.
     #[serde(default)]
     pub period_correction: bool,
+    /// The coupled formulation's Newton tolerance: a step stops iterating
+    /// when the corrections still to come are at most this × max(‖z̈‖∞, 1)
+    /// (SI units; see [`crate::model::coupled`]). Absent: 10⁻⁹, which
+    /// leaves ~10⁻¹² rad in φ. A looser one buys speed at large steps,
+    /// where the rule's own error is far larger: at 1/3000 s with the
+    /// period correction 10⁻⁶ takes 1.4 iterations a step instead of 2.4
+    /// and moves mid_defl by 3.5·10⁻⁴ of its peak, against the step's own
+    /// 2.4·10⁻³ (tests/coupled.rs). From 10⁻¹² to 10⁻³; coupled only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub newton_tolerance: Option<f64>,
     /// Initial crank state.
     #[serde(default)]
     pub initial: InitialConfig,
@@ -379,6 +389,22 @@ impl TryFrom<RawModel> for ModelConfig {
                 "needs spectral_radius: 1 (its coefficient is Newmark's average acceleration's period error)",
             ));
         }
+        if let Some(t) = raw.newton_tolerance {
+            if raw.formulation != FormulationKind::Coupled {
+                return Err(invalid(
+                    "newton_tolerance",
+                    t,
+                    "needs formulation: coupled (KED's step solves a linear system, without iterations)",
+                ));
+            }
+            if !(1e-12..=1e-3).contains(&t) {
+                return Err(invalid(
+                    "newton_tolerance",
+                    t,
+                    "must be from 1e-12 to 1e-3 (relative to the largest acceleration)",
+                ));
+            }
+        }
         finite("initial.angle", raw.initial.angle)?;
         finite("initial.speed", raw.initial.speed)?;
         non_negative("load.crank_viscous", raw.load.crank_viscous)?;
@@ -453,6 +479,7 @@ impl ModelConfig {
             dt: paper::DT,
             spectral_radius: 1.0,
             period_correction: false,
+            newton_tolerance: None,
             initial: InitialConfig::default(),
             formulation: FormulationKind::Ked,
             load: LoadConfig::default(),
@@ -513,6 +540,11 @@ impl ModelConfig {
         Newmark::generalized_alpha(self.raw.spectral_radius)
     }
 
+    /// The coupled formulation's Newton tolerance, if the config sets one.
+    pub fn newton_tolerance(&self) -> Option<f64> {
+        self.raw.newton_tolerance
+    }
+
     /// Whether the coupled links take the period-correcting mass.
     pub fn period_correction(&self) -> bool {
         self.raw.period_correction
@@ -565,7 +597,7 @@ mod tests {
     fn impossible_values_name_their_key() {
         let base = ModelConfig::paper_max_stiffness();
         type Edit = fn(&mut RawModel);
-        let cases: [(Edit, &str); 18] = [
+        let cases: [(Edit, &str); 22] = [
             (|r| r.crank.length = -0.1, "crank.length"),
             (|r| r.rod.area = 0.0, "rod.area"),
             (|r| r.rod.youngs_modulus = f64::NAN, "rod.youngs_modulus"),
@@ -586,6 +618,28 @@ mod tests {
                     r.spectral_radius = 0.8;
                 },
                 "period_correction",
+            ),
+            (|r| r.newton_tolerance = Some(1e-6), "newton_tolerance"),
+            (
+                |r| {
+                    r.formulation = FormulationKind::Coupled;
+                    r.newton_tolerance = Some(0.0);
+                },
+                "newton_tolerance",
+            ),
+            (
+                |r| {
+                    r.formulation = FormulationKind::Coupled;
+                    r.newton_tolerance = Some(f64::NAN);
+                },
+                "newton_tolerance",
+            ),
+            (
+                |r| {
+                    r.formulation = FormulationKind::Coupled;
+                    r.newton_tolerance = Some(1e-2);
+                },
+                "newton_tolerance",
             ),
             (|r| r.damping.beta = -1.0, "damping.beta"),
             (|r| r.slider.mass = -0.2, "slider.mass"),

@@ -21,6 +21,7 @@ pub mod outputs;
 pub mod pacer;
 pub mod params;
 pub mod peer;
+pub mod qos;
 pub mod recorder;
 pub mod schemas;
 pub mod security;

@@ -31,10 +31,11 @@ use super::recorder::{wall_ns, RecordSettings, Recorder};
 use super::security::Enclave;
 use super::services::{ask, serve};
 use super::ticker::{self, Commands, Control, Diag, Output, TickerIo};
-use super::topics::{describe, Direction, Topic, TOPICS};
+use super::topics::{describe, Cadence, Direction, Topic, TOPICS};
 use super::visuals::{robot_description, Visuals};
+use crate::bag::Qos;
 use crate::foxglove::{LiveView, ViewError, ViewSettings};
-use crate::model::StartError;
+use crate::model::{InvalidConfig, StartError};
 use crate::rig::{Channel, Fault, Kind};
 use crate::sim::Simulator;
 
@@ -96,6 +97,9 @@ pub enum NodeError {
     /// The Foxglove live view cannot be served.
     #[error("cannot start the Foxglove live view")]
     Foxglove(#[from] ViewError),
+    /// A `qos_overrides` entry names no endpoint of the node.
+    #[error("invalid parameter")]
+    Qos(#[source] InvalidConfig),
 }
 
 fn create<T, E: std::error::Error + Send + Sync + 'static>(
@@ -226,7 +230,7 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
     let (recorder, bag_thread) = match &record {
         None => (None, None),
         Some(r) => {
-            let (rec, h) = start_recorder(r, &ends.resolved, &params)?;
+            let (rec, h) = start_recorder(r, &ends.resolved, &ends.qos, &params)?;
             (Some(rec), Some(h))
         }
     };
@@ -289,8 +293,17 @@ async fn run_async(settings: NodeSettings, sim: Simulator) -> Result<(), NodeErr
         out_topics: TOPICS
             .iter()
             .filter(|s| s.direction == Direction::Out && s.enabled(&params.node, &params.rig))
-            .map(|s| (s.name, ends.dds_names[&s.topic].clone()))
+            .map(|s| (s.topic, ends.dds_names[&s.topic].clone()))
             .collect(),
+        on_demand: TOPICS
+            .iter()
+            .filter(|s| {
+                !ends.qos[&s.topic].transient_local
+                    && matches!(s.cadence, Cadence::Tick | Cadence::Visual)
+            })
+            .map(|s| s.topic)
+            .collect(),
+        graph: node.status_receiver().map(futures::StreamExt::boxed),
         pad,
     };
     let pub_task = outputs.run(out_rx);
@@ -461,8 +474,8 @@ fn log_start(
     }
     log::info!(
         "subscribes {}; publishes {}, keep-last {}; services {} (std_srvs/Trigger), {} (std_srvs/SetBool), {} (flexcrank_msgs/InjectFault), {} (flexcrank_msgs/ClearFaults)",
-        describe(&ends.resolved, nc, &params.rig, Direction::In),
-        describe(&ends.resolved, nc, &params.rig, Direction::Out),
+        describe(&ends.resolved, &ends.qos, nc, &params.rig, Direction::In),
+        describe(&ends.resolved, &ends.qos, nc, &params.rig, Direction::Out),
         nc.depth(),
         ends.reset_name,
         ends.pause_name,
@@ -475,12 +488,12 @@ fn log_start(
 fn start_recorder(
     settings: &RecordSettings,
     resolved: &HashMap<Topic, String>,
+    qos: &HashMap<Topic, Qos>,
     params: &Params,
 ) -> Result<(Recorder, std::thread::JoinHandle<()>), NodeError> {
-    let depth = params.node.depth();
     let bag_topics = TOPICS
         .iter()
-        .map(|s| s.bag_topic(&resolved[&s.topic], depth))
+        .map(|s| s.bag_topic(&resolved[&s.topic], &qos[&s.topic]))
         .collect();
     let started = Recorder::start(settings, bag_topics, &params.to_yaml())?;
     log::info!("recording to {}", settings.dir.display());
@@ -694,6 +707,8 @@ where
 /// Every DDS endpoint of the node, created from the topic table.
 struct Endpoints {
     resolved: HashMap<Topic, String>,
+    /// Each endpoint's QoS (the table's, then `qos_overrides`).
+    qos: HashMap<Topic, Qos>,
     /// The topics' DDS names ("rt/…").
     dds_names: HashMap<Topic, String>,
     torque_command: TorqueSub,
@@ -731,6 +746,11 @@ impl Endpoints {
                 name: names.fqn(),
                 source,
             })?;
+        params
+            .qos_overrides
+            .check_names(TOPICS.iter().map(|s| (s, resolved[&s.topic].as_str())))
+            .map_err(NodeError::Qos)?;
+        let qos = params.qos_overrides.table(&resolved, nc.depth());
         let mut topics = HashMap::new();
         for spec in &TOPICS {
             let full = &resolved[&spec.topic];
@@ -743,7 +763,7 @@ impl Endpoints {
                 participant.create_topic(
                     name(full)?.to_dds_name("rt", &node_name, ""),
                     spec.message_type().dds_msg_type(),
-                    &spec.dds_qos(nc),
+                    &spec.dds_qos(nc, &qos[&spec.topic]),
                     TopicKind::NoKey,
                 ),
             )?;
@@ -788,6 +808,7 @@ impl Endpoints {
             clear: server(node, &clear_name, "flexcrank_msgs", "ClearFaults")?,
         };
         Ok(Endpoints {
+            qos,
             dds_names: topics.iter().map(|(k, t)| (*k, t.name())).collect(),
             resolved,
             torque_command,

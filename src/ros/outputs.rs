@@ -2,10 +2,22 @@
 //! topic of the table (joint_states, mechanism_state, /clock and /tf every
 //! tick; the markers at the visual rate; /diagnostics once a second), fed
 //! to the Foxglove live view, and recorded with the bytes sent.
+//!
+//! A volatile topic published every tick or at the visual rate goes out
+//! only while some reader on the domain subscribes to it (as a ROS node
+//! that checks `get_subscription_count()` does): a sample no reader can
+//! receive costs its serialisation and a wake-up of the DDS thread, a
+//! sixth of an idle hil.yaml node's CPU (docs/realtime.md). The bag
+//! records every sample regardless. Who subscribes is read from the
+//! participant's discovery data whenever the node's graph changes, and
+//! once a diagnostics period in case a graph event was dropped.
 
 use std::sync::{Arc, Mutex};
 
+use futures::stream::BoxStream;
+use futures::StreamExt;
 use ros2_client::dds::rustdds::DomainParticipant;
+use ros2_client::NodeEvent;
 
 use super::convert::{
     measured_joint_state, mechanism_state, rig_fault, strain_gauge, StateContext,
@@ -61,8 +73,15 @@ pub struct Outputs {
     pub refused: Refused,
     /// The participant, to count each output topic's subscribers.
     pub participant: DomainParticipant,
-    /// The output topics' table names and DDS names.
-    pub out_topics: Vec<(&'static str, String)>,
+    /// The output topics (table rows) and their DDS names.
+    pub out_topics: Vec<(Topic, String)>,
+    /// The volatile streams (every tick or at the visual rate) that go
+    /// out only while a reader subscribes.
+    pub on_demand: Vec<Topic>,
+    /// The node's graph events (readers matched and lost), from
+    /// `Node::status_receiver`; `None` reads the discovery data only once
+    /// a diagnostics period.
+    pub graph: Option<BoxStream<'static, NodeEvent>>,
     /// Pad each sample to a multiple of 4 bytes ([`Padded`]): where the
     /// governance protects payloads.
     pub pad: bool,
@@ -120,7 +139,24 @@ impl Refused {
 impl Outputs {
     /// Publishes each output of the tick loop as it comes.
     pub async fn run(mut self, mut from_ticks: tokio::sync::mpsc::Receiver<Output>) {
-        while let Some(out) = from_ticks.recv().await {
+        let mut graph = self
+            .graph
+            .take()
+            .unwrap_or_else(|| futures::stream::pending().boxed());
+        // After the graph stream exists: a reader matched before is in the
+        // discovery data, one matched after sends an event.
+        let mut wanted = Wanted::from(&self.subscribers(), &self.on_demand);
+        loop {
+            let out = tokio::select! {
+                out = from_ticks.recv() => out,
+                Some(ev) = graph.next() => {
+                    if matches!(ev, NodeEvent::Graph(_)) {
+                        wanted = Wanted::from(&self.subscribers(), &self.on_demand);
+                    }
+                    continue;
+                }
+            };
+            let Some(out) = out else { break };
             match out {
                 Output::Tick(snap) => {
                     let st = &snap.state;
@@ -155,45 +191,66 @@ impl Outputs {
                         continue;
                     }
                     let now = wall_ns();
-                    if let Some(p) = &self.clock {
+                    // What a reader or the bag takes is built.
+                    let rec = self.recorder.is_some();
+                    let want = |t: Topic| rec || wanted.sends(t);
+                    if let (Some(p), true) = (&self.clock, want(Topic::Clock)) {
                         let c = Clock { clock: stamp };
                         self.record(Topic::Clock, now, &c);
-                        self.refused
-                            .note(Topic::Clock, p.publish(Padded::new(c, self.pad)));
+                        if wanted.sends(Topic::Clock) {
+                            self.refused
+                                .note(Topic::Clock, p.publish(Padded::new(c, self.pad)));
+                        }
                     }
                     // joint_states is the encoder's (none in a dropout).
-                    if let Some(enc) = &snap.measurement.encoder {
+                    if let (Some(enc), true) = (&snap.measurement.encoder, want(Topic::JointStates))
+                    {
                         let js = measured_joint_state(st, enc, stamp);
                         self.record(Topic::JointStates, now, &js);
-                        self.refused.note(
-                            Topic::JointStates,
-                            self.joint_states.publish(Padded::new(js, self.pad)),
-                        );
+                        if wanted.sends(Topic::JointStates) {
+                            self.refused.note(
+                                Topic::JointStates,
+                                self.joint_states.publish(Padded::new(js, self.pad)),
+                            );
+                        }
                     }
-                    if let (Some(p), Some(g)) = (&self.strain_gauge, &snap.measurement.gauge) {
+                    if let (Some(p), Some(g), true) = (
+                        &self.strain_gauge,
+                        &snap.measurement.gauge,
+                        want(Topic::StrainGauge),
+                    ) {
                         let m = strain_gauge(g, stamp);
                         self.record(Topic::StrainGauge, now, &m);
-                        self.refused
-                            .note(Topic::StrainGauge, p.publish(Padded::new(m, self.pad)));
+                        if wanted.sends(Topic::StrainGauge) {
+                            self.refused
+                                .note(Topic::StrainGauge, p.publish(Padded::new(m, self.pad)));
+                        }
                     }
                     self.record(Topic::MechanismState, now, &ms);
-                    self.refused.note(
-                        Topic::MechanismState,
-                        self.mechanism_state.publish(Padded::new(ms, self.pad)),
-                    );
-                    if let Some(p) = &self.tf {
+                    if wanted.sends(Topic::MechanismState) {
+                        self.refused.note(
+                            Topic::MechanismState,
+                            self.mechanism_state.publish(Padded::new(ms, self.pad)),
+                        );
+                    }
+                    if let (Some(p), true) = (&self.tf, want(Topic::Tf)) {
                         let tf = self.visuals.tf(st, stamp);
                         self.record(Topic::Tf, now, &tf);
-                        self.refused
-                            .note(Topic::Tf, p.publish(Padded::new(tf, self.pad)));
+                        if wanted.sends(Topic::Tf) {
+                            self.refused
+                                .note(Topic::Tf, p.publish(Padded::new(tf, self.pad)));
+                        }
                     }
-                    if self.visuals.due(st) {
+                    // Asked every tick: it keeps the visual clock.
+                    if self.visuals.due(st) && want(Topic::Markers) {
                         let m = self.visuals.markers(st, stamp);
                         self.record(Topic::Markers, now, &m);
-                        self.refused.note(
-                            Topic::Markers,
-                            self.markers.publish(Padded::new(m, self.pad)),
-                        );
+                        if wanted.sends(Topic::Markers) {
+                            self.refused.note(
+                                Topic::Markers,
+                                self.markers.publish(Padded::new(m, self.pad)),
+                            );
+                        }
                     }
                     if let Some(f) = &mut self.feed {
                         f.tick(st);
@@ -202,7 +259,13 @@ impl Outputs {
                 Output::Diag(d) => {
                     let status = self.recorder.as_ref().map(|r| &*r.status);
                     let subscribers = self.subscribers();
-                    let refused = self.refused.report(subscribers);
+                    wanted = Wanted::from(&subscribers, &self.on_demand);
+                    let refused = self.refused.report(
+                        subscribers
+                            .iter()
+                            .map(|(t, n)| (t.spec().name, *n))
+                            .collect(),
+                    );
                     // The memory a departed reader's unacknowledged samples
                     // held goes back to the system (glibc keeps freed heap
                     // otherwise): a few hundred µs a second, off the tick thread.
@@ -229,16 +292,16 @@ impl Outputs {
     }
 
     /// Each output topic's discovered subscribers.
-    fn subscribers(&self) -> Vec<(&'static str, usize)> {
+    fn subscribers(&self) -> Vec<(Topic, usize)> {
         let readers = self.participant.discovered_readers();
         self.out_topics
             .iter()
-            .map(|(name, dds)| {
+            .map(|(topic, dds)| {
                 let n = readers
                     .iter()
                     .filter(|r| &r.subscription_topic_data.topic_name == dds)
                     .count();
-                (*name, n)
+                (*topic, n)
             })
             .collect()
     }
@@ -251,11 +314,55 @@ impl Outputs {
     }
 }
 
+/// Which output topics go out: the streams of `on_demand` that have a
+/// discovered subscriber, and every other topic (the URDF, the faults,
+/// the diagnostics, and a stream made transient local, which a late
+/// reader asks back).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Wanted([bool; TOPICS.len()]);
+
+impl Wanted {
+    /// From each output topic's subscriber count.
+    fn from(subscribers: &[(Topic, usize)], on_demand: &[Topic]) -> Self {
+        let mut w = [true; TOPICS.len()];
+        for t in on_demand {
+            w[t.index()] = false;
+        }
+        for &(topic, n) in subscribers {
+            w[topic.index()] |= n > 0;
+        }
+        Wanted(w)
+    }
+
+    /// Whether a sample on `topic` is published.
+    fn sends(&self, topic: Topic) -> bool {
+        self.0[topic.index()]
+    }
+}
+
 /// Returns the heap's free memory at its top and in its arenas to the
 /// system.
 fn trim_heap() {
     // SAFETY: malloc_trim only walks and releases glibc's own free lists.
     unsafe {
         libc::malloc_trim(0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stream_goes_out_while_subscribed_and_the_rest_always() {
+        let on_demand = [Topic::JointStates, Topic::Tf];
+        let w = Wanted::from(&[(Topic::JointStates, 0), (Topic::Tf, 2)], &on_demand);
+        assert!(!w.sends(Topic::JointStates));
+        assert!(w.sends(Topic::Tf));
+        // Not on demand: sent whatever its subscribers.
+        assert!(w.sends(Topic::MechanismState));
+        assert!(w.sends(Topic::Diagnostics));
+        let w = Wanted::from(&[(Topic::JointStates, 1)], &on_demand);
+        assert!(w.sends(Topic::JointStates) && !w.sends(Topic::Tf));
     }
 }

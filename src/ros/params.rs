@@ -19,6 +19,7 @@ use ros2_client::ParameterValue;
 use serde::{Deserialize, Serialize};
 use serde_yaml_ng::{Mapping, Value};
 
+use super::qos::QosOverrides;
 use crate::model::{InvalidConfig, ModelConfig, RawModel};
 use crate::rig::{RawRig, RigConfig};
 
@@ -348,6 +349,8 @@ pub struct Params {
     pub node: NodeConfig,
     /// The test rig's instruments (`rig:`; ideal when absent).
     pub rig: RigConfig,
+    /// `qos_overrides` (none when absent): ROS 2's per-endpoint QoS.
+    pub qos_overrides: QosOverrides,
 }
 
 /// The paper's maximal-stiffness mechanism (config/paper-max-stiffness.yaml).
@@ -388,13 +391,23 @@ impl Params {
         let rig = params
             .remove("rig")
             .unwrap_or(Value::Mapping(Mapping::new()));
+        let qos = params
+            .remove("qos_overrides")
+            .unwrap_or(Value::Mapping(Mapping::new()));
+        let qos_overrides: QosOverrides = deserialize(qos, "qos_overrides.")?;
+        qos_overrides.check_values()?;
         let raw_model: RawModel = deserialize(Value::Mapping(params), "")?;
         let raw_node: RawNode = deserialize(node, "node.")?;
         let raw_rig: RawRig = deserialize(rig, "rig.")?;
         let model = ModelConfig::try_from(raw_model)?;
         let node = NodeConfig::new(raw_node, model.dt)?;
         let rig = RigConfig::try_from(raw_rig)?;
-        Ok(Params { model, node, rig })
+        Ok(Params {
+            model,
+            node,
+            rig,
+            qos_overrides,
+        })
     }
 
     /// The parameters as one mapping, in the file's layout.
@@ -408,6 +421,11 @@ impl Params {
         }
         if let Ok(rig) = serde_yaml_ng::to_value(&*self.rig) {
             m.insert("rig".into(), rig);
+        }
+        if !self.qos_overrides.is_empty() {
+            if let Ok(q) = serde_yaml_ng::to_value(&self.qos_overrides) {
+                m.insert("qos_overrides".into(), q);
+            }
         }
         m
     }
@@ -716,6 +734,47 @@ mod tests {
     }
 
     #[test]
+    fn qos_overrides_from_the_command_line_and_in_the_stored_yaml() {
+        let overrides = vec![
+            (
+                "qos_overrides./rig0/joint_states.publisher.reliability".to_string(),
+                Value::from("best_effort"),
+            ),
+            (
+                "qos_overrides./rig0/joint_states.publisher.depth".to_string(),
+                Value::from(1),
+            ),
+        ];
+        let p = merged(DEFAULT_YAML, &[], &overrides, "/rig0/flexcrank").unwrap();
+        let o = p.qos_overrides.0["/rig0/joint_states"].publisher.unwrap();
+        assert_eq!(
+            o.reliability,
+            Some(super::super::qos::Reliability::BestEffort)
+        );
+        assert_eq!(o.depth, Some(1));
+        let back = Params::from_yaml(&p.to_yaml(), "flexcrank").unwrap();
+        assert_eq!(back, p);
+        assert!(p
+            .declared()
+            .iter()
+            .any(|(n, _)| n == "qos_overrides./rig0/joint_states.publisher.reliability"));
+        // None: nothing stored, nothing declared.
+        let d = Params::embedded_default();
+        assert!(!d.to_yaml().contains("qos_overrides"));
+        let bad = vec![(
+            "qos_overrides./joint_states.publisher.depth".to_string(),
+            Value::from(0),
+        )];
+        let e = merged(DEFAULT_YAML, &[], &bad, "/flexcrank").unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("qos_overrides./joint_states.publisher.depth")
+                || format!("{e:?}").contains("qos_overrides./joint_states.publisher.depth"),
+            "{e:?}"
+        );
+    }
+
+    #[test]
     fn files_then_overrides_in_order() {
         let file = "/lab/crank1:\n  ros__parameters:\n    dt: 2.0e-5\n    mesh: {n_rod: 4}\nother:\n  ros__parameters: {dt: 1.0}\n".to_string();
         let overrides = vec![
@@ -763,6 +822,10 @@ mod tests {
                     "seed: 17\nencoder: {counts_per_rev: 10000, noise_counts: 0.3}\nfaults: [{at: 0.5, duration: 0.2, channel: encoder, kind: stuck}, {at: 1.0, channel: actuator, kind: derated, value: 0.25}]\n",
                 )
                 .unwrap(),
+            )
+            .unwrap(),
+            qos_overrides: serde_yaml_ng::from_str(
+                "/joint_states: {publisher: {reliability: best_effort, depth: 1}}",
             )
             .unwrap(),
         };

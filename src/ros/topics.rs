@@ -243,6 +243,20 @@ impl Topic {
     }
 }
 
+/// The ROS profile of an endpoint QoS.
+pub fn profile(q: &Qos) -> QosProfile {
+    let p = if q.reliable {
+        reliable(q.depth)
+    } else {
+        best_effort(q.depth)
+    };
+    if q.transient_local {
+        p.durability(Durability::TransientLocal)
+    } else {
+        p
+    }
+}
+
 /// Reliable, volatile, keep-last `depth`: what the node publishes with (a
 /// full history waits up to 10 ms for acknowledgements, then drops).
 pub fn reliable(depth: usize) -> QosProfile {
@@ -290,18 +304,13 @@ impl TopicSpec {
         }
     }
 
-    /// The QoS of the node's endpoint, given `node.qos_depth`.
-    pub fn qos(&self, configured_depth: usize) -> QosProfile {
-        let depth = self.depth(configured_depth);
-        let q = if self.reliable {
-            reliable(depth)
-        } else {
-            best_effort(depth)
-        };
-        if self.transient_local {
-            q.durability(Durability::TransientLocal)
-        } else {
-            q
+    /// The table's QoS of the node's endpoint, given `node.qos_depth`
+    /// (before any `qos_overrides`).
+    pub fn qos(&self, configured_depth: usize) -> Qos {
+        Qos {
+            reliable: self.reliable,
+            transient_local: self.transient_local,
+            depth: self.depth(configured_depth),
         }
     }
 
@@ -315,7 +324,7 @@ impl TopicSpec {
         }
     }
 
-    /// The DDS QoS of the node's endpoint: [`Self::qos`], and for a
+    /// The DDS QoS of the node's endpoint with QoS `qos`, and for a
     /// reliable writer with a rate, an acknowledgement window of
     /// `node.ack_window` seconds of its samples (RustDDS's reliable
     /// writer stalls once its slowest reader leaves that many
@@ -325,11 +334,11 @@ impl TopicSpec {
     /// participant's cache of the topic keeps that many samples after the
     /// node has taken them (without a limit it keeps 64, and 64 samples of
     /// 10 MB from a hostile peer would stay in memory).
-    pub fn dds_qos(&self, node: &NodeConfig) -> QosPolicies {
-        let q = QosPolicies::from(&self.qos(node.depth()));
+    pub fn dds_qos(&self, node: &NodeConfig, qos: &Qos) -> QosPolicies {
+        let q = QosPolicies::from(&profile(qos));
         let samples = match (self.direction, self.rate(node)) {
-            (Direction::Out, Some(rate)) if self.reliable => node.ack_window_samples(rate),
-            (Direction::In, _) => self.depth(node.depth()),
+            (Direction::Out, Some(rate)) if qos.reliable => node.ack_window_samples(rate),
+            (Direction::In, _) => qos.depth,
             _ => return q,
         };
         let samples = i32::try_from(samples).unwrap_or(i32::MAX);
@@ -350,17 +359,13 @@ impl TopicSpec {
     ///
     /// # Panics
     /// If the table names a type without a definition (a test checks every row).
-    pub fn bag_topic(&self, resolved_name: &str, configured_depth: usize) -> TopicInfo {
+    pub fn bag_topic(&self, resolved_name: &str, qos: &Qos) -> TopicInfo {
         let ty = self.ty();
         TopicInfo {
             name: resolved_name.to_string(),
             definition: schemas::definition(&ty).expect("every table type has a definition"),
             type_hash: schemas::type_hash(&ty),
-            qos: Qos {
-                reliable: self.reliable,
-                transient_local: self.transient_local,
-                depth: self.depth(configured_depth),
-            },
+            qos: *qos,
             ty,
         }
     }
@@ -370,6 +375,7 @@ impl TopicSpec {
 /// QoS.
 pub fn describe(
     resolved: &std::collections::HashMap<Topic, String>,
+    qos: &std::collections::HashMap<Topic, Qos>,
     nc: &NodeConfig,
     rig: &RigConfig,
     dir: Direction,
@@ -383,12 +389,12 @@ pub fn describe(
                 resolved[&s.topic],
                 s.package,
                 s.type_name,
-                if s.reliable {
+                if qos[&s.topic].reliable {
                     "reliable"
                 } else {
                     "best effort"
                 },
-                if s.transient_local {
+                if qos[&s.topic].transient_local {
                     ", transient local"
                 } else {
                     ""

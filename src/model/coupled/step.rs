@@ -30,7 +30,11 @@ impl Coupled {
     /// # Errors
     /// [`StartError`] if a link's matrix is not positive definite.
     pub fn new(config: &ModelConfig) -> Result<Self, StartError> {
-        Self::with_options(config, Options::default())
+        let mut options = Options::default();
+        if let Some(t) = config.newton_tolerance() {
+            options.tolerance = t;
+        }
+        Self::with_options(config, options)
     }
 
     /// As [`Coupled::new`], with other [`Options`].
