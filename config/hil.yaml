@@ -57,7 +57,7 @@ flexcrank:
       max_torque: 2.0           # N m, 20x the paper's mean torque
       command_timeout: 0.1      # s, 100 missed 1 kHz commands
       max_speed: 500.0          # rad/s
-      qos_depth: 10
+      qos_depth: 10             # keep-last depth of the publishers; qos_overrides (docs/ros.md) sets a topic's own, or best effort
       publish_clock: false      # real hardware sends no /clock; the controller runs on wall time. And
                                 #   ros2-client's spinner subscribes /clock itself, so each sample would
                                 #   wake the node's own tokio thread (~5 % of a core at 1 kHz here).

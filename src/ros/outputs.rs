@@ -241,8 +241,10 @@ impl Outputs {
                                 .note(Topic::Tf, p.publish(Padded::new(tf, self.pad)));
                         }
                     }
-                    // Asked every tick: it keeps the visual clock.
-                    if self.visuals.due(st) && want(Topic::Markers) {
+                    // Drawn at the visual rate whoever reads them: the
+                    // colour scale is the strain's peak over every
+                    // picture, and a reader who joins late gets the same.
+                    if self.visuals.due(st) {
                         let m = self.visuals.markers(st, stamp);
                         self.record(Topic::Markers, now, &m);
                         if wanted.sends(Topic::Markers) {
