@@ -58,8 +58,9 @@ fn lockstep_hil(
     (node, peer, cmd, ms)
 }
 
-/// Calls the node's ~/reset (waiting 5 s for the service and 5 s for
-/// the reply).
+/// Calls the node's ~/reset until it answers (30 s at most; a reset is
+/// idempotent, and a reply sent before the server matched this client is
+/// lost: [`call_until_answered`]).
 async fn call_reset(peer: &mut RustPeer) -> TriggerResponse {
     let client = peer
         .node
@@ -71,16 +72,14 @@ async fn call_reset(peer: &mut RustPeer) -> TriggerResponse {
             reliable(10),
         )
         .unwrap();
-    tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&peer.node))
-        .await
-        .expect("service");
-    tokio::time::timeout(
-        Duration::from_secs(5),
-        client.async_call_service(TriggerRequest::default()),
+    call_until_answered(
+        &client,
+        &peer.node,
+        TriggerRequest::default,
+        Duration::from_secs(30),
     )
     .await
-    .expect("reply in time")
-    .expect("reply")
+    .expect("~/reset answered within 30 s")
 }
 
 /// Lockstep: each command advances exactly one control period (hil.yaml's

@@ -17,7 +17,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-use common::{hil_ideal_args, repo, require_isolation, start_node_env, wait_exit, STOP_LIMIT};
+use common::{
+    call_until_answered, hil_ideal_args, repo, require_isolation, start_node_env, wait_exit,
+    STOP_LIMIT,
+};
 use flexcrank::ros::msgs::{decode, encode, DiagnosticArray, JointState, MechanismState};
 
 /// The secure Fast DDS peer.
@@ -381,25 +384,17 @@ fn rustdds_reads(domain: u16, ks: &Path) -> RustDdsReads {
         // match waits for its own handshake, and a reply sent before it is
         // lost. A lost call is asked again (a reset is idempotent) until
         // one is answered or the limit passes.
-        let reset = async {
-            client.wait_for_service(&peer.node).await;
-            loop {
-                let call = client.async_call_service(Padded::new(TriggerRequest::default(), true));
-                match tokio::time::timeout(Duration::from_secs(5), call).await {
-                    Ok(Ok(r)) => return r,
-                    // Refused at once (no match yet): not a hot loop.
-                    Ok(Err(_)) => tokio::time::sleep(Duration::from_millis(100)).await,
-                    Err(_) => {}
-                }
-            }
-        };
-        let reset = match tokio::time::timeout(limit, reset).await {
-            Ok(r) => {
-                assert!(r.success, "{r:?}");
-                Some(encode(&r).unwrap().len())
-            }
-            Err(_) => None,
-        };
+        let reset = call_until_answered(
+            &client,
+            &peer.node,
+            || Padded::new(TriggerRequest::default(), true),
+            limit,
+        )
+        .await
+        .map(|r| {
+            assert!(r.success, "{r:?}");
+            encode(&r).unwrap().len()
+        });
         RustDdsReads {
             diagnostics,
             description,

@@ -476,3 +476,36 @@ pub fn hil_ideal_args(flags: &[&str], ros_args: &[&str]) -> Vec<String> {
     a.extend(ros_args.iter().map(|f| f.to_string()));
     a
 }
+
+/// Calls an idempotent service until a call is answered (each waits 5 s
+/// for its reply), for at most `limit` in all; `None` if none was.
+/// `wait_for_service` sees this client's matches only: the server's reply
+/// writer matches this client's reader when the server's own discovery
+/// gets that far, and a reply sent before that is lost (a volatile writer
+/// keeps nothing for a reader it has not matched), so a call is asked
+/// again.
+pub async fn call_until_answered<Req, Resp>(
+    client: &ros2_client::Client<Req, Resp>,
+    node: &ros2_client::Node,
+    request: impl Fn() -> Req,
+    limit: Duration,
+) -> Option<Resp>
+where
+    Req: ros2_client::Message + 'static,
+    Resp: ros2_client::Message + 'static,
+{
+    let calls = async {
+        client.wait_for_service(node).await;
+        loop {
+            match tokio::time::timeout(Duration::from_secs(5), client.async_call_service(request()))
+                .await
+            {
+                Ok(Ok(r)) => return r,
+                // Refused at once (no match yet): not a hot loop.
+                Ok(Err(_)) => tokio::time::sleep(Duration::from_millis(100)).await,
+                Err(_) => {}
+            }
+        }
+    };
+    tokio::time::timeout(limit, calls).await.ok()
+}
