@@ -767,9 +767,7 @@ mod tests {
         )];
         let e = merged(DEFAULT_YAML, &[], &bad, "/flexcrank").unwrap_err();
         assert!(
-            e.to_string()
-                .contains("qos_overrides./joint_states.publisher.depth")
-                || format!("{e:?}").contains("qos_overrides./joint_states.publisher.depth"),
+            matches!(&e, ParamsError::Invalid(c) if c.key == "qos_overrides./joint_states.publisher.depth"),
             "{e:?}"
         );
     }

@@ -144,11 +144,7 @@ impl QosOverrides {
     /// `resolved`: the table's, with `node.qos_depth` where the table
     /// leaves the depth to it, then this topic's overrides.
     pub fn endpoint(&self, spec: &TopicSpec, resolved: &str, configured_depth: usize) -> Qos {
-        let mut q = Qos {
-            reliable: spec.reliable,
-            transient_local: spec.transient_local,
-            depth: spec.depth(configured_depth),
-        };
+        let mut q = spec.qos(configured_depth);
         let side = self.0.get(resolved).and_then(|o| match spec.direction {
             Direction::Out => o.publisher,
             Direction::In => o.subscription,
