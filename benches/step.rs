@@ -1,5 +1,7 @@
 //! Cost of one `Simulator::step`: the paper mesh and refined rod meshes,
-//! in both formulations (`step/n_rod/N`: KED, `step/coupled/N`: coupled).
+//! in both formulations (`step/n_rod/N`: KED, `step/coupled/N`: coupled),
+//! and the work-precision headline's period-corrected run
+//! (`step/corrected/8`) with its start (`step/corrected/8/start`).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use flexcrank::model::FormulationKind;
@@ -62,6 +64,40 @@ fn step(c: &mut Criterion) {
             })
         });
     }
+    // The work-precision headline's run (README, Performance): coupled,
+    // n_rod = 8, the period correction at 1/3000 s, Newton to 1e-6; and
+    // its start, which checks the corrected mass over a turn.
+    let corrected = paper
+        .edited(|r| {
+            r.mesh.n_rod = 8;
+            r.formulation = FormulationKind::Coupled;
+            r.period_correction = true;
+            r.dt = 1.0 / 3000.0;
+            r.newton_tolerance = Some(1e-6);
+        })
+        .expect("a valid corrected config");
+    let mut sim = Simulator::new(&corrected).expect("a corrected start");
+    for _ in 0..60 {
+        sim.step(0.0).expect("step");
+    }
+    g.bench_function("corrected/8", |b| {
+        b.iter(|| {
+            if sim.state().time > 1.0 {
+                sim.reset().expect("reset");
+            }
+            black_box(sim.step(black_box(0.0)).expect("step").mid_defl)
+        })
+    });
+    g.bench_function("corrected/8/start", |b| {
+        b.iter(|| {
+            black_box(
+                Simulator::new(black_box(&corrected))
+                    .expect("start")
+                    .state()
+                    .phi,
+            )
+        })
+    });
     g.finish();
 }
 

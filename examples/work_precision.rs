@@ -22,7 +22,9 @@
 //!   5·10⁻⁴ s (which its start refuses), the last also with a Newton
 //!   tolerance of 10⁻⁶ (`newton_tolerance`) instead of 10⁻⁹. Each a whole command (`simulate`, the script) over
 //!   2 s with a CSV row every 1 ms, timed from start to exit; ROUNDS
-//!   rounds (default 3), every case once per round, the best time kept.
+//!   rounds (default 3), every case once per round, the best time kept;
+//!   after each, the same command over 1 ms (its fixed cost: process,
+//!   start, output), best kept too.
 //! - **The errors:** rms and max of mid_defl's difference from the
 //!   reference at the 1-ms rows, as a share of the reference's peak
 //!   |mid_defl|; and |Δφ(2 s)|.
@@ -33,7 +35,9 @@
 //! - **Output:** a table, target/work-precision/work_precision.png (error
 //!   against time per simulated second, log–log, a line per code and
 //!   formulation), and the headline: at an equal error of 0.5 % rms, the
-//!   time of flexcrank's cheapest run that meets it over Exudyn's.
+//!   time of flexcrank's cheapest run that meets it over Exudyn's; then
+//!   how much of each is the fixed cost, and the ratio beyond it (what a
+//!   long run approaches).
 
 mod common;
 
@@ -115,6 +119,28 @@ struct Case {
     args: Vec<String>,
     csv: PathBuf,
 }
+
+impl Case {
+    /// The same command over FLOOR_DURATION, into another file: what the
+    /// command costs whatever it simulates (the process, the start, the
+    /// output's opening and closing).
+    fn floor_args(&self) -> Vec<String> {
+        let mut a = self.args.clone();
+        let mut set = |key: &str, value: String| {
+            let i = a.iter().position(|x| x == key).expect(key);
+            a[i + 1] = value;
+        };
+        set("--duration", FLOOR_DURATION.to_string());
+        set(
+            "--output",
+            self.csv.with_extension("floor.csv").display().to_string(),
+        );
+        a
+    }
+}
+
+/// The simulated time of a case's floor run, s: one CSV interval.
+const FLOOR_DURATION: f64 = 0.001;
 
 /// The script's arguments at step `h`: for a timed run, its speed-peer
 /// settings (modified Newton, relTol 1e-7, absTol 1e-6 N: 1e-9 N is below
@@ -225,6 +251,10 @@ struct Measured {
     max_pct: f64,
     dphi: f64,
     wall_per_s: f64,
+    /// The floor run's wall time, s (`Case::floor_args`).
+    fixed: f64,
+    /// Wall time beyond the floor per simulated second.
+    beyond_per_s: f64,
 }
 
 fn main() {
@@ -302,6 +332,7 @@ fn main() {
         }
     }
     let mut best = vec![f64::INFINITY; cases.len()];
+    let mut floor = vec![f64::INFINITY; cases.len()];
     let mut failed: Vec<Option<String>> = vec![None; cases.len()];
     for round in 0..rounds {
         for (i, c) in cases.iter().enumerate() {
@@ -312,11 +343,14 @@ fn main() {
                 Ok(t) => best[i] = best[i].min(t),
                 Err(e) => failed[i] = Some(e),
             }
+            if let Ok(t) = run(&c.program, &c.floor_args()) {
+                floor[i] = floor[i].min(t);
+            }
         }
         eprintln!("round {} of {rounds} done", round + 1);
     }
     let mut results = Vec::new();
-    for ((c, &wall), f) in cases.iter().zip(&best).zip(&failed) {
+    for (((c, &wall), &fixed), f) in cases.iter().zip(&best).zip(&floor).zip(&failed) {
         if let Some(e) = f {
             println!("{} at h = {:e} s stopped: {e}", c.code, c.h);
             continue;
@@ -350,6 +384,8 @@ fn main() {
             max_pct: 100.0 * worst / peak,
             dphi: (x[n - 1].1 - phi_end).abs(),
             wall_per_s: wall / DURATION,
+            fixed,
+            beyond_per_s: (wall - fixed) / (DURATION - FLOOR_DURATION),
         });
     }
     println!(
@@ -400,10 +436,22 @@ fn main() {
         let exu = cheapest("Exudyn (ANCF, 8 elements)", goal);
         for (code, ..) in FLEX_CODES {
             match (cheapest(code, goal), exu) {
-                (Some(f), Some(e)) => println!(
-                    "at {goal} % rms: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
-                    f.h, f.wall_per_s, e.h, e.wall_per_s, e.wall_per_s / f.wall_per_s
-                ),
+                (Some(f), Some(e)) => {
+                    println!(
+                        "at {goal} % rms: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
+                        f.h, f.wall_per_s, e.h, e.wall_per_s, e.wall_per_s / f.wall_per_s
+                    );
+                    println!(
+                        "  of which the fixed cost (the command over {FLOOR_DURATION} s): flexcrank {:.1} ms of {:.1}, Exudyn {:.0} ms of {:.0}; beyond it, per simulated s: flexcrank {:.4} s, Exudyn {:.4} s: Exudyn / flexcrank = {:.1}",
+                        1e3 * f.fixed,
+                        1e3 * f.wall_per_s * DURATION,
+                        1e3 * e.fixed,
+                        1e3 * e.wall_per_s * DURATION,
+                        f.beyond_per_s,
+                        e.beyond_per_s,
+                        e.beyond_per_s / f.beyond_per_s
+                    );
+                }
                 _ => println!("at {goal} % rms: {code}: no run of both codes meets it"),
             }
         }

@@ -46,8 +46,6 @@ fn assert_failed(o: &Output, code: i32, text: &str) {
     );
 }
 
-/// The CSV holds the header of the issue, one row per sample, and exactly
-/// the numbers the library computes (round-trip formatting).
 /// The step size guard: a dt that resolves the first mode with fewer than
 /// 20 steps per period is warned about, with the mode's frequency (that
 /// `modes` prints for the same config) and the steps per period it gives
@@ -99,6 +97,8 @@ fn simulate_warns_of_a_step_that_under_resolves_the_first_mode() {
     );
 }
 
+/// The CSV holds the header of the issue, one row per sample, and exactly
+/// the numbers the library computes (round-trip formatting).
 #[test]
 fn simulate_writes_the_documented_csv() {
     let dir = tempfile::tempdir().unwrap();

@@ -18,7 +18,8 @@ pub use flexcrank::files::{partial_path, write_atomic};
 /// plain decimals for moderate magnitudes, exponent form for small or
 /// large ones (elastic DOFs are ~1e-6 m), laid out as std's `{}` and
 /// `{:e}` lay them out. The digits come from Ryū (the `ryu` crate), about
-/// twice as fast as std's; formatting was ~9 % of a `simulate` run. The
+/// twice as fast as std's, laid out without a second pass where its text
+/// already is std's (nearly every number of a row). The
 /// text is std's but where two shortest digit strings are equally near
 /// (an exact tie, possible only for numbers with short binary fractions):
 /// Ryū then takes the even one, std the one rounded up. Both parse back to
@@ -32,13 +33,19 @@ pub fn write_number(w: &mut impl Write, v: f64) -> std::io::Result<()> {
     // Ryū takes the exponent form ("d.ddde-7", "de-7", "d.ddde16") below
     // 1e-5 and from 1e16 only, where `{:e}` is wanted too, and lays it out
     // as `{:e}` does: as it is. Most of a row (the elastic DOFs) is this.
-    if text.as_bytes().contains(&b'e') {
-        return w.write_all(text.as_bytes());
+    let bytes = text.as_bytes();
+    if bytes.contains(&b'e') {
+        return w.write_all(bytes);
     }
+    // In `{}`'s range Ryū writes the plain form, as `{}` does, but for the
+    // ".0" it gives a whole number: most of a row's other numbers.
+    if (1e-3..1e7).contains(&v.abs()) {
+        return w.write_all(bytes.strip_suffix(b".0").unwrap_or(bytes));
+    }
+    // Ryū's plain form outside `{}`'s range ([1e-5, 1e-3) and [1e7,
+    // 1e16)): `{:e}`'s d.ddde-4, de7, from the digits.
     let (digits, point) = shortest_digits(text);
-    // The longest texts: exponent form, a sign, 17 digits, a point and
-    // "e-324" (24 bytes); plain form below 1, a sign, "0.", 2 zeros (down
-    // to 1e-3 only) and 17 digits (22).
+    // The longest text: a sign, 17 digits, a point and "e-5" (22 bytes).
     let mut out = [0u8; 32];
     let mut n = 0;
     let mut put = |b: u8| {
@@ -48,43 +55,23 @@ pub fn write_number(w: &mut impl Write, v: f64) -> std::io::Result<()> {
     if v < 0.0 {
         put(b'-');
     }
-    if (1e-3..1e7).contains(&v.abs()) {
-        // `{}`: 0.00ddd, dd.ddd or ddd00.
-        if point <= 0 {
-            put(b'0');
-            put(b'.');
-            (0..-point).for_each(|_| put(b'0'));
-            digits.iter().for_each(|&d| put(d));
-        } else {
-            let p = point as usize;
-            for (i, &d) in digits.iter().enumerate() {
-                if i == p {
-                    put(b'.');
-                }
-                put(d);
-            }
-            (digits.len()..p).for_each(|_| put(b'0'));
-        }
-    } else {
-        // `{:e}`: d.ddde-7, de-7, d.ddde7.
-        put(digits[0]);
-        if digits.len() > 1 {
-            put(b'.');
-            digits[1..].iter().for_each(|&d| put(d));
-        }
-        put(b'e');
-        let e = point - 1;
-        if e < 0 {
-            put(b'-');
-        }
-        let e = e.unsigned_abs();
-        let mut started = false;
-        for div in [100, 10, 1] {
-            let d = (e / div % 10) as u8;
-            if started || d != 0 || div == 1 {
-                put(b'0' + d);
-                started = true;
-            }
+    put(digits[0]);
+    if digits.len() > 1 {
+        put(b'.');
+        digits[1..].iter().for_each(|&d| put(d));
+    }
+    put(b'e');
+    let e = point - 1;
+    if e < 0 {
+        put(b'-');
+    }
+    let e = e.unsigned_abs();
+    let mut started = false;
+    for div in [100, 10, 1] {
+        let d = (e / div % 10) as u8;
+        if started || d != 0 || div == 1 {
+            put(b'0' + d);
+            started = true;
         }
     }
     w.write_all(&out[..n])

@@ -19,7 +19,7 @@ pub use state::{NodeDeflection, NodeInfo, State};
 use crate::fem::band::NotPositiveDefinite;
 use crate::fem::system::Rayleigh;
 use crate::solver::modes::{Mode, ModesError};
-use crate::solver::newmark::StepFailure;
+use crate::solver::newmark::{Newmark, StepFailure};
 
 /// Why a formulation could not be put in its initial state.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -238,9 +238,12 @@ pub struct ModalAnalysis {
 }
 
 /// The fewest solver steps per period of the first elastic mode that the
-/// step size guard accepts without a warning: at 20, the trapezoidal
-/// rule's period elongation, (ω·dt)²/12, is 0.82 % (Newmark's
-/// average-acceleration rule has no amplitude error, only this one).
+/// step size guard accepts without a warning for the trapezoidal rule: at
+/// 20, its period elongation, wh / (2 atan(wh/2)) − 1 ≈ (ω·dt)²/12, is
+/// 0.82 % (Newmark's average-acceleration rule has no amplitude error,
+/// only this one). The guard holds every scheme to that error: with
+/// generalized-α (larger error) at fewer steps, with the period
+/// correction (smaller) at more.
 pub const MIN_STEPS_PER_PERIOD: f64 = 20.0;
 
 /// How well `dt` resolves the first elastic mode at φ = 0.
@@ -250,33 +253,98 @@ pub struct Resolution {
     pub f1_hz: f64,
     /// Solver steps per its period, 1 / (f₁·dt).
     pub steps_per_period: f64,
-    /// The trapezoidal rule's relative period elongation there, (ω·dt)²/12.
+    /// The configured rule's relative period elongation there,
+    /// T_Δt/T − 1 ([`Newmark::period_elongation`], of the mode's
+    /// corrected mass where `period_correction` is on).
     pub period_error: f64,
+    /// The largest step that keeps `period_error` within the trapezoidal
+    /// rule's at [`MIN_STEPS_PER_PERIOD`], s.
+    pub max_dt: f64,
+    /// Whether the period correction is on (the warning says so).
+    pub corrected: bool,
 }
 
 impl Resolution {
-    /// Whether the step is coarser than [`MIN_STEPS_PER_PERIOD`] allows.
+    /// The rule's period elongation at ωΔt = `wh`.
+    fn elongation(scheme: Newmark, corrected: bool, wh: f64) -> f64 {
+        if corrected {
+            // The mode's corrected mass m′: stepped as ωΔt/√m′, its
+            // period compared with the true one.
+            let m = crate::solver::period::mass_factor(wh);
+            let we = wh / m.sqrt();
+            (1.0 + scheme.period_elongation(we)) * wh / we - 1.0
+        } else {
+            scheme.period_elongation(wh)
+        }
+    }
+
+    /// The resolution of a first mode of `f1_hz` at step `dt` by `scheme`,
+    /// with or without the period correction.
+    pub fn new(f1_hz: f64, dt: f64, scheme: Newmark, corrected: bool) -> Self {
+        let limit = Self::limit();
+        let at = |wh: f64| Self::elongation(scheme, corrected, wh);
+        // The largest ωΔt within the limit, by bisection: every rule's
+        // error grows with ωΔt below π (tested).
+        let (mut lo, mut hi) = (1e-3, 3.0);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if at(mid) <= limit {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let w = std::f64::consts::TAU * f1_hz;
+        Resolution {
+            f1_hz,
+            steps_per_period: 1.0 / (f1_hz * dt),
+            period_error: at(w * dt),
+            max_dt: lo / w,
+            corrected,
+        }
+    }
+
+    /// The trapezoidal rule's period elongation at
+    /// [`MIN_STEPS_PER_PERIOD`]: the most the guard accepts.
+    pub fn limit() -> f64 {
+        Newmark::AVERAGE_ACCELERATION
+            .period_elongation(std::f64::consts::TAU / MIN_STEPS_PER_PERIOD)
+    }
+
+    /// Whether the step is coarser than the guard allows.
     pub fn is_coarse(&self) -> bool {
-        self.steps_per_period < MIN_STEPS_PER_PERIOD
+        // NaN (no oscillating pair: the mode is not resolved at all) is
+        // coarse too.
+        self.period_error.is_nan() || self.period_error > Self::limit()
     }
 
     /// The guard's warning for a step `dt`, if it is too coarse.
     pub fn warning(&self, dt: f64) -> Option<String> {
         self.is_coarse().then(|| {
+            let rule = if self.corrected {
+                format!(
+                    ": with the period correction its period comes out {:.2} % long, more than the \
+                     trapezoidal rule's at {MIN_STEPS_PER_PERIOD} steps",
+                    100.0 * self.period_error
+                )
+            } else {
+                format!(
+                    ", fewer than {MIN_STEPS_PER_PERIOD}: its period comes out {:.2} % long",
+                    100.0 * self.period_error
+                )
+            };
             format!(
                 "dt = {dt:e} s resolves the first elastic mode ({:.2} Hz at φ = 0) with {:.1} steps \
-                 per period, fewer than {MIN_STEPS_PER_PERIOD}: its period comes out {:.2} % long \
-                 ((ω·dt)²/12) and the deflections lose accuracy; a dt of at most {:.2e} s resolves it",
-                self.f1_hz,
-                self.steps_per_period,
-                100.0 * self.period_error,
-                1.0 / (MIN_STEPS_PER_PERIOD * self.f1_hz)
+                 per period{rule}, and the deflections lose accuracy; a dt of at most {:.2e} s \
+                 resolves it",
+                self.f1_hz, self.steps_per_period, self.max_dt
             )
         })
     }
 }
 
-/// How well the configured step resolves the first elastic mode (at φ = 0).
+/// How well the configured step resolves the first elastic mode (at φ = 0),
+/// by the configured rule (spectral radius, period correction).
 ///
 /// # Errors
 /// [`ModesError`] if the modal analysis fails or finds no elastic mode.
@@ -286,12 +354,12 @@ pub fn first_mode_resolution(config: &ModelConfig) -> Result<Resolution, ModesEr
         .first()
         .map(|m| m.frequency_hz)
         .ok_or(ModesError::NoElasticMode)?;
-    let wh = 2.0 * std::f64::consts::PI * f1_hz * config.dt;
-    Ok(Resolution {
+    Ok(Resolution::new(
         f1_hz,
-        steps_per_period: 1.0 / (f1_hz * config.dt),
-        period_error: wh * wh / 12.0,
-    })
+        config.dt,
+        config.scheme(),
+        config.period_correction(),
+    ))
 }
 
 /// The natural modes of the configured formulation at crank angle `phi`.
@@ -309,4 +377,63 @@ pub fn modal_analysis(config: &ModelConfig, phi: f64) -> Result<ModalAnalysis, M
         damping: model.damping(),
         dof_names: model.mesh().dof_names().to_vec(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Resolution, MIN_STEPS_PER_PERIOD};
+    use crate::solver::newmark::Newmark;
+
+    /// The step size guard. The trapezoidal rule is warned about below 20
+    /// steps per period, as before the guard knew other rules. With the
+    /// period correction, the error is the corrected mode's, written out
+    /// here: mass m′ = 1 − (t/6)/(1 + t/4), stepped as ωΔt/√m′ by the
+    /// trapezoidal rule; at hil.yaml's first mode and the work-precision
+    /// bench's 1/3000 s (11.4 steps a period) it is about 0.16 %, within
+    /// the guard, and the step the guard allows is larger than the plain
+    /// rule's. Generalized-α at ρ∞ = 0.8 has the larger error, so it
+    /// allows a smaller one.
+    #[test]
+    fn the_guard_holds_every_rule_to_the_trapezoidal_error_at_20_steps() {
+        let f1 = 262.69;
+        let plain = Newmark::AVERAGE_ACCELERATION;
+        let at = |steps: f64, scheme, corrected| {
+            Resolution::new(f1, 1.0 / (steps * f1), scheme, corrected)
+        };
+        assert!(at(MIN_STEPS_PER_PERIOD - 0.01, plain, false).is_coarse());
+        assert!(!at(MIN_STEPS_PER_PERIOD + 0.01, plain, false).is_coarse());
+        let fine = at(MIN_STEPS_PER_PERIOD, plain, false);
+        assert!((fine.max_dt * f1 * MIN_STEPS_PER_PERIOD - 1.0).abs() < 1e-9);
+
+        let dt = 1.0 / 3000.0;
+        let c = Resolution::new(f1, dt, plain, true);
+        let wh = std::f64::consts::TAU * f1 * dt;
+        let t = wh * wh;
+        let we = wh / (1.0 - (t / 6.0) / (1.0 + t / 4.0)).sqrt();
+        let want = wh / (2.0 * (we / 2.0).atan()) - 1.0;
+        assert!(
+            (c.period_error - want).abs() < 1e-12,
+            "{} against {want}",
+            c.period_error
+        );
+        assert!(
+            (0.001..0.002).contains(&c.period_error),
+            "{}",
+            c.period_error
+        );
+        assert!(!c.is_coarse() && c.warning(dt).is_none());
+        assert!(
+            c.max_dt > 1.5 * fine.max_dt,
+            "{} against {}",
+            c.max_dt,
+            fine.max_dt
+        );
+        let past = Resolution::new(f1, 1.01 * c.max_dt, plain, true);
+        let warned = past.warning(1.01 * c.max_dt).expect("past its limit");
+        assert!(warned.contains("with the period correction"), "{warned}");
+
+        let alpha = Newmark::generalized_alpha(0.8);
+        let g = at(MIN_STEPS_PER_PERIOD + 0.01, alpha, false);
+        assert!(g.is_coarse() && g.max_dt < fine.max_dt, "{g:?}");
+    }
 }

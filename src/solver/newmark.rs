@@ -37,6 +37,8 @@
 //! ωΔt → 0. At ρ∞ = 1 (α_m = α_f = ½) a stays ẍ and the rule is the
 //! average-acceleration one, computed as above, bit for bit.
 
+use nalgebra::Matrix3;
+
 use crate::fem::band::{NotPositiveDefinite, SymBand};
 use crate::fem::system::{LinearSystem, Rayleigh};
 
@@ -117,6 +119,33 @@ impl Newmark {
     /// and the old algorithmic one `alg`.
     pub fn algorithmic(&self, acc_new: f64, acc: f64, alg: f64) -> f64 {
         self.ratio() * acc_new + self.carried(acc, alg)
+    }
+
+    /// The one-step map of an undamped mode of ωΔt = `wh` (unit mass),
+    /// on (x, v Δt, a Δt²): equilibrium at tₙ₊₁ weighted by α_f, the
+    /// Newmark update on the algorithmic acceleration, its definition.
+    pub fn recurrence(&self, wh: f64) -> Matrix3<f64> {
+        let w2 = wh * wh;
+        let (g, b, am, af) = (self.gamma, self.beta, self.alpha_m, self.alpha_f);
+        let a1 = Matrix3::new(1.0, 0.0, -b, 0.0, 1.0, -g, w2 * (1.0 - af), 0.0, 1.0 - am);
+        let a0 = Matrix3::new(1.0, 1.0, 0.5 - b, 0.0, 1.0, 1.0 - g, -w2 * af, 0.0, -am);
+        a1.try_inverse().unwrap_or_else(Matrix3::zeros) * a0
+    }
+
+    /// The rule's relative period error, T_Δt/T − 1, for an undamped mode
+    /// of ωΔt = `wh` (0 < wh < π): from the argument of the map's
+    /// oscillating eigenvalue pair, ω_Δt Δt = arg λ. The trapezoidal
+    /// rule's is wh / (2 atan(wh/2)) − 1 ≈ wh²/12. NaN where no pair
+    /// oscillates.
+    pub fn period_elongation(&self, wh: f64) -> f64 {
+        let arg = self
+            .recurrence(wh)
+            .complex_eigenvalues()
+            .iter()
+            .filter(|z| z.im > 0.0)
+            .map(|z| z.im.atan2(z.re))
+            .fold(f64::NAN, f64::max);
+        wh / arg - 1.0
     }
 
     /// The predictors of a step of `dt`.
@@ -442,15 +471,8 @@ mod tests {
     /// by ρ∞ a step.
     #[test]
     fn high_frequencies_decay_by_the_spectral_radius() {
-        use nalgebra::Matrix3;
-        let recurrence = |sc: Newmark, wh: f64| -> Matrix3<f64> {
-            // Units with Δt = 1: ω = ωΔt.
-            let w2 = wh * wh;
-            let (g, b, am, af) = (sc.gamma, sc.beta, sc.alpha_m, sc.alpha_f);
-            let a1 = Matrix3::new(1.0, 0.0, -b, 0.0, 1.0, -g, w2 * (1.0 - af), 0.0, 1.0 - am);
-            let a0 = Matrix3::new(1.0, 1.0, 0.5 - b, 0.0, 1.0, 1.0 - g, -w2 * af, 0.0, -am);
-            a1.try_inverse().unwrap() * a0
-        };
+        // Units with Δt = 1: ω = ωΔt.
+        let recurrence = |sc: Newmark, wh: f64| sc.recurrence(wh);
         let radius = |a: &Matrix3<f64>| {
             a.complex_eigenvalues()
                 .iter()
@@ -497,6 +519,53 @@ mod tests {
         for wh in [0.01, 1.0, 1000.0] {
             let plain = radius(&recurrence(Newmark::AVERAGE_ACCELERATION, wh));
             assert!((plain - 1.0).abs() < 1e-9, "ωΔt {wh}: {plain}");
+        }
+    }
+
+    /// The period error against an independent count: a one-DOF mode
+    /// stepped 4000 times, its period from the first and last upward zero
+    /// crossings (interpolated linearly, an error of ~(ωΔt)² / 8 of a
+    /// step's phase each, ~2·10⁻⁵ of the period over the ~300 periods).
+    /// The trapezoidal rule's closed form, wh / (2 atan(wh/2)) − 1, to
+    /// 1e-12; generalized-α at ρ∞ = 0.8 and 0.5 to 1e-4 of the error.
+    #[test]
+    fn the_period_error_is_what_a_stepped_mode_shows() {
+        for wh in [0.1, 0.5, 1.0] {
+            let plain = Newmark::AVERAGE_ACCELERATION.period_elongation(wh);
+            let closed = wh / (2.0 * (wh / 2.0).atan()) - 1.0;
+            assert!(
+                (plain - closed).abs() < 1e-12,
+                "ωΔt {wh}: {plain} against {closed}"
+            );
+        }
+        let damping = Rayleigh {
+            alpha: 0.0,
+            beta: 0.0,
+        };
+        for rho in [1.0, 0.8, 0.5] {
+            let sc = Newmark::generalized_alpha(rho);
+            let wh: f64 = 0.5;
+            let (m, k) = (one_dof(1.0), one_dof(wh * wh));
+            let mut it = NewmarkIntegrator::new(1, 0, sc, damping);
+            it.start(&sys(&m, &k, &[0.0]), &[0.0], &[1.0]).unwrap();
+            let mut crossings = Vec::new();
+            let mut last = it.x()[0];
+            for n in 0..4000 {
+                it.step(1.0, &sys(&m, &k, &[0.0])).unwrap();
+                let x = it.x()[0];
+                if last < 0.0 && x >= 0.0 {
+                    crossings.push(f64::from(n) + last / (last - x));
+                }
+                last = x;
+            }
+            let periods = (crossings.len() - 1) as f64;
+            let measured = (crossings[crossings.len() - 1] - crossings[0]) / periods;
+            let counted = measured * wh / std::f64::consts::TAU - 1.0;
+            let predicted = sc.period_elongation(wh);
+            assert!(
+                (counted - predicted).abs() < 1e-4 * predicted,
+                "ρ∞ {rho}: counted {counted}, predicted {predicted}"
+            );
         }
     }
 

@@ -28,6 +28,13 @@ use nalgebra::DMatrix;
 /// The filter's a: m′ ≥ 1 − 1/(6a) = ⅓.
 const A: f64 = 0.25;
 
+/// A mode's corrected mass m′ = 1 − (t/6)/(1 + a t), t = (ωΔt)², in the
+/// modes of (K, M): the rule then steps it as a mode of ωΔt/√m′.
+pub fn mass_factor(wh: f64) -> f64 {
+    let t = wh * wh;
+    1.0 - (t / 6.0) / (1.0 + A * t)
+}
+
 /// The mass correction ΔM = M′ − M of a link with mass `m` and stiffness
 /// `k` (dense, symmetric, over the same coordinates) at step `dt`.
 /// `None` if M + aΔt² K is singular.

@@ -157,6 +157,11 @@ struct Part {
     /// (row-major), where the config asks for it
     /// ([`crate::solver::period`]).
     dm: Option<Vec<f64>>,
+    /// ΔM's nonzero rows (the bending coordinates, link-local) and ΔM
+    /// over them (row-major, exactly symmetric): the residual's product
+    /// skips the axial zeros. Empty without the correction.
+    dm_rows: Vec<usize>,
+    dm_sub: Vec<f64>,
     /// Scratch: interior right-hand side, t = Uᵀ E⁻¹ r, coefficients C Δξ.
     ri: Vec<f64>,
     t: Vec<f64>,
@@ -195,6 +200,8 @@ pub struct Coupled {
     zdn: Vec<f64>,
     zddn: Vec<f64>,
     res: Vec<f64>,
+    /// Scratch: ΔM q̈ over a link's corrected rows.
+    dmq: Vec<f64>,
     fc: Forces,
     fr: Forces,
     command: f64,

@@ -22,25 +22,73 @@ impl Coupled {
     /// Generalized mass M̂(z) (dense) at the committed configuration, by
     /// the residual's linearity in z̈ at ż = 0.
     pub(super) fn mass_matrix(&mut self) -> Result<DMatrix<f64>, hub::NoClosure> {
-        let n = self.z.len();
+        self.unloaded_at_rest(|c| {
+            let n = c.z.len();
+            c.residual(Which::Committed, 0.0)?;
+            let base = c.res.clone();
+            let mut m = DMatrix::zeros(n, n);
+            for j in 0..n {
+                c.zdd.fill(0.0);
+                c.zdd[j] = 1.0;
+                c.residual(Which::Committed, 0.0)?;
+                for i in 0..n {
+                    m[(i, j)] = c.res[i] - base[i];
+                }
+            }
+            Ok((&m + m.transpose()) * 0.5)
+        })
+    }
+
+    /// Forms again the hub's rows and columns (φ, p_A, v_A, p_B) of `m`,
+    /// a [`Coupled::mass_matrix`] of another configuration, at the
+    /// committed one: five residuals instead of n + 1. The rest of M̂ is
+    /// each link's own mass over its interior (in its own frame, the same
+    /// at every configuration), and the links' interiors couple only
+    /// through the hub, so `m` is then this configuration's mass matrix
+    /// (the test below compares the two over a turn).
+    pub(super) fn refresh_hub_mass(&mut self, m: &mut DMatrix<f64>) -> Result<(), hub::NoClosure> {
+        self.unloaded_at_rest(|c| {
+            let n = c.z.len();
+            c.residual(Which::Committed, 0.0)?;
+            let base = c.res.clone();
+            let hub = c.hub_at;
+            let mut cols = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            for (col, &j) in cols.iter_mut().zip(&hub) {
+                c.zdd.fill(0.0);
+                c.zdd[j] = 1.0;
+                c.residual(Which::Committed, 0.0)?;
+                for i in 0..n {
+                    col[i] = c.res[i] - base[i];
+                }
+            }
+            // As `mass_matrix` symmetrises: a hub entry is the mean of its
+            // two columns' values, any other row from its hub column.
+            for (a, &j) in hub.iter().enumerate() {
+                for i in 0..n {
+                    let v = match hub.iter().position(|&h| h == i) {
+                        Some(b) => 0.5 * (cols[a][i] + cols[b][j]),
+                        None => cols[a][i],
+                    };
+                    m[(i, j)] = v;
+                    m[(j, i)] = v;
+                }
+            }
+            Ok(())
+        })
+    }
+
+    /// Runs `f` at the committed configuration at rest (ż = z̈ = 0) with
+    /// the applied forces off, and restores the rates, accelerations and
+    /// forces afterwards, whatever `f` returns.
+    fn unloaded_at_rest<T>(&mut self, f: impl FnOnce(&mut Self) -> T) -> T {
         let saved = (self.zd.clone(), self.zdd.clone(), self.load, self.law);
         self.zd.fill(0.0);
         self.zdd.fill(0.0);
         self.load = LoadConfig::default();
         self.law = TorqueLaw { mt0: 0.0, mt1: 0.0 };
-        self.residual(Which::Committed, 0.0)?;
-        let base = self.res.clone();
-        let mut m = DMatrix::zeros(n, n);
-        for j in 0..n {
-            self.zdd.fill(0.0);
-            self.zdd[j] = 1.0;
-            self.residual(Which::Committed, 0.0)?;
-            for i in 0..n {
-                m[(i, j)] = self.res[i] - base[i];
-            }
-        }
+        let out = f(self);
         (self.zd, self.zdd, self.load, self.law) = saved;
-        Ok((&m + m.transpose()) * 0.5)
+        out
     }
 
     /// The elastic stiffness over z (dense): both links' K, none on φ.
@@ -137,5 +185,59 @@ impl Coupled {
         let u = self.crank.body.strain_energy(self.crank.coords(&self.z))
             + self.rod.body.strain_energy(self.rod.coords(&self.z));
         Ok((t, u))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Coupled;
+    use crate::model::ModelConfig;
+
+    /// The hub's rows and columns formed again at each of a turn's crank
+    /// angles and deflections, over the mass matrix of the start, give the
+    /// whole matrix formed there (the interiors' blocks do not depend on
+    /// the configuration), to rounding: each entry is a difference of two
+    /// residuals that hold the elastic forces K q, so both matrices carry
+    /// errors of ~ε × max |res(z, 0, 0)|; 10³ of those leave room for the
+    /// sums inside a residual and are still ~10⁻⁸ of the hub entries'
+    /// change over the turn.
+    #[test]
+    fn the_hub_refresh_gives_the_whole_mass_matrix() {
+        let cfg = ModelConfig::paper_max_stiffness()
+            .edited(|r| {
+                r.formulation = crate::model::FormulationKind::Coupled;
+                r.mesh.n_rod = 8;
+                r.period_correction = true;
+                r.dt = 2.5e-4;
+            })
+            .expect("a valid config");
+        let mut c = Coupled::new(&cfg).expect("a corrected start");
+        let mut m = c.mass_matrix().expect("closes at the start");
+        let mut changed = 0.0_f64;
+        for k in 1..12 {
+            c.z.fill(0.0);
+            c.z[0] = std::f64::consts::TAU * f64::from(k) / 12.0 + 0.1;
+            // The elastic coordinates too: the interiors' mass must not
+            // depend on them either.
+            for (i, v) in c.z.iter_mut().enumerate().skip(1) {
+                *v = 1e-5 * ((i * 7 % 5) as f64 - 2.0);
+            }
+            let whole = c.mass_matrix().expect("closes");
+            changed = changed.max((&whole - &m).amax());
+            c.refresh_hub_mass(&mut m).expect("closes");
+            c.zd.fill(0.0);
+            c.zdd.fill(0.0);
+            c.residual(super::Which::Committed, 0.0).expect("closes");
+            let base = c.res.iter().fold(whole.amax(), |a, r| a.max(r.abs()));
+            let diff = (&whole - &m).amax();
+            let tol = 1e3 * f64::EPSILON * base;
+            assert!(diff <= tol, "at φ = {}: {diff:e} against {tol:e}", c.z[0]);
+        }
+        // The check can fail: the hub's entries move with the angle.
+        assert!(
+            changed > 1e-3 * m.amax(),
+            "the mass moved by {changed:e} only"
+        );
+        println!("hub entries moved by up to {changed:e} of {:e}", m.amax());
     }
 }

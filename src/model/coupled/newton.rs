@@ -102,6 +102,18 @@ impl Part {
         }
         u.extend_from_slice(&part.ib);
         let cond = Condensed::new(part.ii, &u, k)?;
+        let n = body.n;
+        let dm_rows: Vec<usize> = dm.as_ref().map_or(Vec::new(), |dm| {
+            (0..n)
+                .filter(|&i| dm[i * n..(i + 1) * n].iter().any(|&v| v != 0.0))
+                .collect()
+        });
+        let dm_sub = dm.as_ref().map_or(Vec::new(), |dm| {
+            let r = &dm_rows;
+            (0..r.len() * r.len())
+                .map(|k| dm[r[k / r.len()] * n + r[k % r.len()]])
+                .collect()
+        });
         Ok(Part {
             body,
             offset,
@@ -110,6 +122,8 @@ impl Part {
             e_bb,
             cond,
             dm,
+            dm_rows,
+            dm_sub,
             ri: vec![0.0; ni],
             t: vec![0.0; k],
             c: vec![0.0; k],

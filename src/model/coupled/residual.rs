@@ -92,14 +92,27 @@ impl Coupled {
         let res = &mut self.res;
         res[cp.offset..cp.offset + cp.body.n].copy_from_slice(&self.fc.f_q);
         res[rp.offset..rp.offset + rp.body.n].copy_from_slice(&self.fr.f_q);
-        // The period-correcting mass's part of the inertia, ΔM q̈.
+        // The period-correcting mass's part of the inertia, ΔM q̈, over
+        // its nonzero rows: by columns (ΔM is symmetric), each row's sum
+        // in the order of its columns, as a row's dot product would take
+        // it, but every row at once (the rows are independent lanes).
         for part in [cp, rp] {
-            if let Some(dm) = &part.dm {
-                let n = part.body.n;
-                let q = &zdd[part.offset..part.offset + n];
-                for (i, row) in dm.chunks_exact(n).enumerate() {
-                    res[part.offset + i] += row.iter().zip(q).map(|(a, b)| a * b).sum::<f64>();
+            let rows = &part.dm_rows;
+            let m = rows.len();
+            if m == 0 {
+                continue;
+            }
+            let q = &zdd[part.offset..part.offset + part.body.n];
+            let acc = &mut self.dmq[..m];
+            acc.fill(-0.0);
+            for (col, &j) in part.dm_sub.chunks_exact(m).zip(rows) {
+                let qj = q[j];
+                for (a, &d) in acc.iter_mut().zip(col) {
+                    *a += d * qj;
                 }
+            }
+            for (&i, &a) in rows.iter().zip(acc.iter()) {
+                res[part.offset + i] += a;
             }
         }
         // Hub rows: the crank's own, plus the rod's frame forces through

@@ -161,6 +161,7 @@ impl Coupled {
             zdn: zero(n),
             zddn: zero(n),
             res: zero(n),
+            dmq: zero(n),
             command: 0.0,
             time: 0.0,
             angle: Angle::default(),
@@ -182,12 +183,20 @@ impl Coupled {
     /// rest): M′ ≥ M/3 holds for the rod alone, but the rod's bending
     /// couples to the mechanism's rigid motion, and a large step can turn
     /// the whole indefinite. Leaves the state to be reset.
+    /// Only the hub's rows and columns of the mass move with the angle
+    /// (`refresh_hub_mass`): they are formed again at each.
     fn check_corrected_mass(&mut self) -> Result<(), StartError> {
+        let mut m = None;
         for k in 0..72 {
             let phi = std::f64::consts::TAU * f64::from(k) / 72.0;
             self.z.fill(0.0);
             self.z[0] = phi;
-            let definite = self.mass_matrix().is_ok_and(|m| m.cholesky().is_some());
+            let formed = match &mut m {
+                None => self.mass_matrix().map(|whole| m = Some(whole)),
+                Some(m) => self.refresh_hub_mass(m),
+            };
+            let definite =
+                formed.is_ok() && m.as_ref().is_some_and(|m| m.clone().cholesky().is_some());
             if !definite {
                 return Err(StartError::PeriodCorrection { dt: self.dt, phi });
             }
