@@ -284,7 +284,7 @@ impl Resolution {
         let limit = Self::limit();
         let at = |wh: f64| Self::elongation(scheme, corrected, wh);
         // The largest ωΔt within the limit, by bisection: every rule's
-        // error grows with ωΔt below π (tested).
+        // error grows with ωΔt up to 3 (`model::tests`).
         let (mut lo, mut hi) = (1e-3, 3.0);
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
@@ -388,11 +388,13 @@ mod tests {
     /// steps per period, as before the guard knew other rules. With the
     /// period correction, the error is the corrected mode's, written out
     /// here: mass m′ = 1 − (t/6)/(1 + t/4), stepped as ωΔt/√m′ by the
-    /// trapezoidal rule; at hil.yaml's first mode and the work-precision
-    /// bench's 1/3000 s (11.4 steps a period) it is about 0.16 %, within
-    /// the guard, and the step the guard allows is larger than the plain
-    /// rule's. Generalized-α at ρ∞ = 0.8 has the larger error, so it
-    /// allows a smaller one.
+    /// trapezoidal rule; at the work-precision bench's first mode (262.69
+    /// Hz at φ = 0) and 1/3000 s (11.4 steps a period) it is about
+    /// 0.16 %, within the guard, and the step the guard allows is larger
+    /// than the plain rule's. Generalized-α at ρ∞ = 0.8 has the larger
+    /// error, so it allows a smaller one. Every rule's error grows with
+    /// ωΔt over the bisection's range, so the largest step it finds is
+    /// the only crossing of the limit.
     #[test]
     fn the_guard_holds_every_rule_to_the_trapezoidal_error_at_20_steps() {
         let f1 = 262.69;
@@ -435,5 +437,23 @@ mod tests {
         let alpha = Newmark::generalized_alpha(0.8);
         let g = at(MIN_STEPS_PER_PERIOD + 0.01, alpha, false);
         assert!(g.is_coarse() && g.max_dt < fine.max_dt, "{g:?}");
+
+        for (scheme, corrected) in [
+            (plain, false),
+            (plain, true),
+            (alpha, false),
+            (Newmark::generalized_alpha(0.5), false),
+        ] {
+            let mut last = 0.0;
+            for k in 1..=300 {
+                let wh = 0.01 * f64::from(k);
+                let e = Resolution::elongation(scheme, corrected, wh);
+                assert!(
+                    e > last,
+                    "{scheme:?}, corrected {corrected}: {e} at ωΔt {wh} after {last}"
+                );
+                last = e;
+            }
+        }
     }
 }

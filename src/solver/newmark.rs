@@ -523,11 +523,13 @@ mod tests {
     }
 
     /// The period error against an independent count: a one-DOF mode
-    /// stepped 4000 times, its period from the first and last upward zero
-    /// crossings (interpolated linearly, an error of ~(ωΔt)² / 8 of a
-    /// step's phase each, ~2·10⁻⁵ of the period over the ~300 periods).
-    /// The trapezoidal rule's closed form, wh / (2 atan(wh/2)) − 1, to
-    /// 1e-12; generalized-α at ρ∞ = 0.8 and 0.5 to 1e-4 of the error.
+    /// at ωΔt = 0.5 stepped 4000 times, its period from the first and
+    /// last upward zero crossings (interpolated linearly: a sine's
+    /// curvature vanishes at its crossings, so each errs by ~(ωΔt)³/24 of
+    /// a step, ~10⁻⁶ of the period over the ~300 periods, against errors
+    /// of 2–4·10⁻² here). The trapezoidal rule's closed form,
+    /// wh / (2 atan(wh/2)) − 1, to 1e-12; the stepped count of it and of
+    /// generalized-α at ρ∞ = 0.8 and 0.5 to 1e-4 of the error.
     #[test]
     fn the_period_error_is_what_a_stepped_mode_shows() {
         for wh in [0.1, 0.5, 1.0] {
