@@ -262,6 +262,8 @@ pub struct Resolution {
     pub max_dt: f64,
     /// Whether the period correction is on (the warning says so).
     pub corrected: bool,
+    /// The rule (the warning names generalized-α).
+    pub scheme: Newmark,
 }
 
 impl Resolution {
@@ -301,6 +303,7 @@ impl Resolution {
             period_error: at(w * dt),
             max_dt: lo / w,
             corrected,
+            scheme,
         }
     }
 
@@ -321,17 +324,25 @@ impl Resolution {
     /// The guard's warning for a step `dt`, if it is too coarse.
     pub fn warning(&self, dt: f64) -> Option<String> {
         self.is_coarse().then(|| {
-            let rule = if self.corrected {
-                format!(
-                    ": with the period correction its period comes out {:.2} % long, more than the \
-                     trapezoidal rule's at {MIN_STEPS_PER_PERIOD} steps",
-                    100.0 * self.period_error
-                )
+            // The trapezoidal rule's limit is its 20 steps; another
+            // rule's is its error against the trapezoidal one's there.
+            let other = if self.corrected {
+                Some("the period correction")
+            } else if !self.scheme.is_plain() {
+                Some("generalized-α")
             } else {
-                format!(
+                None
+            };
+            let rule = match other {
+                Some(name) => format!(
+                    ": with {name} its period comes out {:.2} % long, more than the trapezoidal \
+                     rule's at {MIN_STEPS_PER_PERIOD} steps",
+                    100.0 * self.period_error
+                ),
+                None => format!(
                     ", fewer than {MIN_STEPS_PER_PERIOD}: its period comes out {:.2} % long",
                     100.0 * self.period_error
-                )
+                ),
             };
             format!(
                 "dt = {dt:e} s resolves the first elastic mode ({:.2} Hz at φ = 0) with {:.1} steps \
@@ -437,6 +448,13 @@ mod tests {
         let alpha = Newmark::generalized_alpha(0.8);
         let g = at(MIN_STEPS_PER_PERIOD + 0.01, alpha, false);
         assert!(g.is_coarse() && g.max_dt < fine.max_dt, "{g:?}");
+        let warned = g
+            .warning(1.0 / ((MIN_STEPS_PER_PERIOD + 0.01) * f1))
+            .expect("coarse");
+        assert!(
+            warned.contains("with generalized-α its period") && !warned.contains("fewer than"),
+            "{warned}"
+        );
 
         for (scheme, corrected) in [
             (plain, false),

@@ -28,12 +28,7 @@ impl Coupled {
             let base = c.res.clone();
             let mut m = DMatrix::zeros(n, n);
             for j in 0..n {
-                c.zdd.fill(0.0);
-                c.zdd[j] = 1.0;
-                c.residual(Which::Committed, 0.0)?;
-                for i in 0..n {
-                    m[(i, j)] = c.res[i] - base[i];
-                }
+                c.mass_column(j, &base, m.column_mut(j).as_mut_slice())?;
             }
             Ok((&m + m.transpose()) * 0.5)
         })
@@ -54,12 +49,7 @@ impl Coupled {
             let hub = c.hub_at;
             let mut cols = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
             for (col, &j) in cols.iter_mut().zip(&hub) {
-                c.zdd.fill(0.0);
-                c.zdd[j] = 1.0;
-                c.residual(Which::Committed, 0.0)?;
-                for i in 0..n {
-                    col[i] = c.res[i] - base[i];
-                }
+                c.mass_column(j, &base, col)?;
             }
             // As `mass_matrix` symmetrises: a hub entry is the mean of its
             // two columns' values, any other row from its hub column.
@@ -75,6 +65,23 @@ impl Coupled {
             }
             Ok(())
         })
+    }
+
+    /// Column `j` of M̂ into `col`: the residual at z̈ = eⱼ less `base`,
+    /// the residual at z̈ = 0 (inside `unloaded_at_rest`).
+    fn mass_column(
+        &mut self,
+        j: usize,
+        base: &[f64],
+        col: &mut [f64],
+    ) -> Result<(), hub::NoClosure> {
+        self.zdd.fill(0.0);
+        self.zdd[j] = 1.0;
+        self.residual(Which::Committed, 0.0)?;
+        for ((c, r), b) in col.iter_mut().zip(&self.res).zip(base) {
+            *c = r - b;
+        }
+        Ok(())
     }
 
     /// Runs `f` at the committed configuration at rest (ż = z̈ = 0) with
