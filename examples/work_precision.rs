@@ -251,8 +251,9 @@ struct Measured {
     max_pct: f64,
     dphi: f64,
     wall_per_s: f64,
-    /// The floor run's wall time, s (`Case::floor_args`).
-    fixed: f64,
+    /// The floor run's wall time, s (`Case::floor_args`), or why none of
+    /// its runs succeeded.
+    fixed: Result<f64, String>,
     /// Wall time beyond the floor per simulated second.
     beyond_per_s: f64,
 }
@@ -334,6 +335,8 @@ fn main() {
     let mut best = vec![f64::INFINITY; cases.len()];
     let mut floor = vec![f64::INFINITY; cases.len()];
     let mut failed: Vec<Option<String>> = vec![None; cases.len()];
+    // A floor run's last failure, reported if none of its runs succeeded.
+    let mut floor_failed: Vec<Option<String>> = vec![None; cases.len()];
     for round in 0..rounds {
         for (i, c) in cases.iter().enumerate() {
             if failed[i].is_some() {
@@ -343,18 +346,30 @@ fn main() {
                 Ok(t) => best[i] = best[i].min(t),
                 Err(e) => failed[i] = Some(e),
             }
-            if let Ok(t) = run(&c.program, &c.floor_args()) {
-                floor[i] = floor[i].min(t);
+            match run(&c.program, &c.floor_args()) {
+                Ok(t) => floor[i] = floor[i].min(t),
+                Err(e) => floor_failed[i] = Some(e),
             }
         }
         eprintln!("round {} of {rounds} done", round + 1);
     }
     let mut results = Vec::new();
-    for (((c, &wall), &fixed), f) in cases.iter().zip(&best).zip(&floor).zip(&failed) {
+    for ((((c, &wall), &fixed), f), ff) in cases
+        .iter()
+        .zip(&best)
+        .zip(&floor)
+        .zip(&failed)
+        .zip(&floor_failed)
+    {
         if let Some(e) = f {
             println!("{} at h = {:e} s stopped: {e}", c.code, c.h);
             continue;
         }
+        let fixed = if fixed.is_finite() {
+            Ok(fixed)
+        } else {
+            Err(ff.clone().unwrap_or_else(|| "no run".into()))
+        };
         let x = columns(&c.csv);
         let n = x.len().min(r.len());
         assert!(n > 1000, "{}: {} rows", c.csv.display(), x.len());
@@ -384,8 +399,10 @@ fn main() {
             max_pct: 100.0 * worst / peak,
             dphi: (x[n - 1].1 - phi_end).abs(),
             wall_per_s: wall / DURATION,
+            beyond_per_s: fixed
+                .as_ref()
+                .map_or(f64::NAN, |t| (wall - t) / (DURATION - FLOOR_DURATION)),
             fixed,
-            beyond_per_s: (wall - fixed) / (DURATION - FLOOR_DURATION),
         });
     }
     println!(
@@ -441,16 +458,21 @@ fn main() {
                         "at {goal} % rms: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
                         f.h, f.wall_per_s, e.h, e.wall_per_s, e.wall_per_s / f.wall_per_s
                     );
-                    println!(
-                        "  of which the fixed cost (the command over {FLOOR_DURATION} s): flexcrank {:.1} ms of {:.1}, Exudyn {:.0} ms of {:.0}; beyond it, per simulated s: flexcrank {:.4} s, Exudyn {:.4} s: Exudyn / flexcrank = {:.1}",
-                        1e3 * f.fixed,
-                        1e3 * f.wall_per_s * DURATION,
-                        1e3 * e.fixed,
-                        1e3 * e.wall_per_s * DURATION,
-                        f.beyond_per_s,
-                        e.beyond_per_s,
-                        e.beyond_per_s / f.beyond_per_s
-                    );
+                    match (&f.fixed, &e.fixed) {
+                        (Ok(ff), Ok(ef)) => println!(
+                            "  of which the fixed cost (the command over {FLOOR_DURATION} s): flexcrank {:.1} ms of {:.1}, Exudyn {:.0} ms of {:.0}; beyond it, per simulated s: flexcrank {:.4} s, Exudyn {:.4} s: Exudyn / flexcrank = {:.1}",
+                            1e3 * ff,
+                            1e3 * f.wall_per_s * DURATION,
+                            1e3 * ef,
+                            1e3 * e.wall_per_s * DURATION,
+                            f.beyond_per_s,
+                            e.beyond_per_s,
+                            e.beyond_per_s / f.beyond_per_s
+                        ),
+                        (Err(why), _) | (_, Err(why)) => println!(
+                            "  of which the fixed cost (the command over {FLOOR_DURATION} s): not measured, a floor run failed: {why}"
+                        ),
+                    }
                 }
                 _ => println!("at {goal} % rms: {code}: no run of both codes meets it"),
             }

@@ -14,86 +14,124 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 pub use flexcrank::files::{partial_path, write_atomic};
 
-/// Writes `v` as the shortest text that parses back to the same bits:
+/// Appends `v` as the shortest text that parses back to the same bits:
 /// plain decimals for moderate magnitudes, exponent form for small or
 /// large ones (elastic DOFs are ~1e-6 m), laid out as std's `{}` and
-/// `{:e}` lay them out. The digits come from Ryū (the `ryu` crate), about
-/// twice as fast as std's, laid out without a second pass where its text
-/// already is std's (nearly every number of a row). The
-/// text is std's but where two shortest digit strings are equally near
-/// (an exact tie, possible only for numbers with short binary fractions):
-/// Ryū then takes the even one, std the one rounded up. Both parse back to
-/// the same bits.
-pub fn write_number(w: &mut impl Write, v: f64) -> std::io::Result<()> {
+/// `{:e}` lay them out. The digits come from Żmij (the `zmij` crate,
+/// Schubfach's shortest digits), about six times as fast as std's `{:e}`
+/// and twice as fast as Ryū (10⁶ numbers near 10⁻⁶), laid out without a second pass where its text already is std's
+/// (nearly every number of a row). The text is std's but where two
+/// shortest digit strings are equally near (an exact tie, possible only
+/// for numbers with short binary fractions): Żmij then takes the even
+/// one, std the one rounded up. Both parse back to the same bits.
+pub fn push_number(out: &mut Vec<u8>, v: f64) {
     if v == 0.0 || !v.is_finite() {
-        return write!(w, "{v}");
+        // std's own text of these: "0", "-0", "NaN", "inf", "-inf".
+        let text: &[u8] = if v.is_nan() {
+            b"NaN"
+        } else if v.is_infinite() {
+            if v > 0.0 {
+                b"inf"
+            } else {
+                b"-inf"
+            }
+        } else if v.is_sign_negative() {
+            b"-0"
+        } else {
+            b"0"
+        };
+        out.extend_from_slice(text);
+        return;
     }
-    let mut ryu = ryu::Buffer::new();
-    let text = ryu.format_finite(v);
-    // Ryū takes the exponent form ("d.ddde-7", "de-7", "d.ddde16") below
+    let mut digits = zmij::Buffer::new();
+    let bytes = digits.format_finite(v).as_bytes();
+    // Żmij takes the exponent form ("d.ddde-7", "de-7", "d.ddde+16") below
     // 1e-5 and from 1e16 only, where `{:e}` is wanted too, and lays it out
-    // as `{:e}` does: as it is. Most of a row (the elastic DOFs) is this.
-    let bytes = text.as_bytes();
-    if bytes.contains(&b'e') {
-        return w.write_all(bytes);
+    // as `{:e}` does but for the sign of a positive exponent, which `{:e}`
+    // leaves out. Most of a row (the elastic DOFs) is this. The exponent
+    // is the text's last 5 bytes at most ("e-324").
+    let tail = bytes.len().saturating_sub(5);
+    if let Some(at) = bytes[tail..]
+        .iter()
+        .position(|&b| b == b'e')
+        .map(|i| tail + i)
+    {
+        if bytes.get(at + 1) == Some(&b'+') {
+            out.extend_from_slice(&bytes[..=at]);
+            out.extend_from_slice(&bytes[at + 2..]);
+        } else {
+            out.extend_from_slice(bytes);
+        }
+        return;
     }
-    // In `{}`'s range Ryū writes the plain form, as `{}` does, but for the
+    // In `{}`'s range Żmij writes the plain form, as `{}` does, but for the
     // ".0" it gives a whole number: most of a row's other numbers.
     if (1e-3..1e7).contains(&v.abs()) {
-        return w.write_all(bytes.strip_suffix(b".0").unwrap_or(bytes));
+        out.extend_from_slice(bytes.strip_suffix(b".0").unwrap_or(bytes));
+        return;
     }
-    // Ryū's plain form outside `{}`'s range ([1e-5, 1e-3) and [1e7,
-    // 1e16)): `{:e}`'s d.ddde-4, de7, from the digits.
-    let (digits, point) = shortest_digits(text);
-    // The longest text: a sign, 17 digits, a point and "e-5" (22 bytes).
-    let mut out = [0u8; 32];
-    let mut n = 0;
-    let mut put = |b: u8| {
-        out[n] = b;
-        n += 1;
-    };
+    // Żmij's plain form outside `{}`'s range ([1e-5, 1e-3) and [1e7,
+    // 1e16)): `{:e}`'s d.ddde-4, de7. Below 1e-3 ("0.000ddd", with no
+    // trailing zeros) the digits are those after the zeros, and the zeros
+    // count the exponent: many of a row's rotations and deflections.
+    let unsigned = bytes.strip_prefix(b"-").unwrap_or(bytes);
+    if let Some(fraction) = unsigned.strip_prefix(b"0.") {
+        let zeros = fraction.iter().take_while(|&&b| b == b'0').count();
+        if let Some((&first, rest)) = fraction[zeros..].split_first() {
+            if v < 0.0 {
+                out.push(b'-');
+            }
+            push_scientific(out, first, rest, -(zeros as i32) - 1);
+            return;
+        }
+    }
+    let (digits, point) = shortest_digits(bytes);
     if v < 0.0 {
-        put(b'-');
+        out.push(b'-');
     }
-    put(digits[0]);
-    if digits.len() > 1 {
-        put(b'.');
-        digits[1..].iter().for_each(|&d| put(d));
+    push_scientific(out, digits[0], &digits[1..], point - 1);
+}
+
+/// `{:e}`'s text of the digits `first`, `rest` (no trailing zeros) at
+/// exponent `e`, unsigned: d.ddde-4, de7.
+fn push_scientific(out: &mut Vec<u8>, first: u8, rest: &[u8], e: i32) {
+    out.push(first);
+    if !rest.is_empty() {
+        out.push(b'.');
+        out.extend_from_slice(rest);
     }
-    put(b'e');
-    let e = point - 1;
+    out.push(b'e');
     if e < 0 {
-        put(b'-');
+        out.push(b'-');
     }
     let e = e.unsigned_abs();
     let mut started = false;
     for div in [100, 10, 1] {
         let d = (e / div % 10) as u8;
         if started || d != 0 || div == 1 {
-            put(b'0' + d);
+            out.push(b'0' + d);
             started = true;
         }
     }
-    w.write_all(&out[..n])
 }
 
-/// The significant digits of Ryū's text of a finite nonzero number (no
-/// leading or trailing zeros; at most 17) and the position of the decimal
-/// point: the number is ±0.d₁d₂… × 10^point.
-fn shortest_digits(text: &str) -> (Digits, i32) {
-    let text = text.trim_start_matches('-');
-    let (mantissa, exp) = match text.split_once('e') {
-        Some((m, e)) => (m, e.parse::<i32>().unwrap_or(0)),
-        None => (text, 0),
-    };
-    let (int, frac) = mantissa.split_once('.').unwrap_or((mantissa, ""));
+/// The significant digits of Żmij's plain text of a finite nonzero number
+/// (no exponent; no leading or trailing zeros, at most 17) and the
+/// position of the decimal point: the number is ±0.d₁d₂… × 10^point. One
+/// pass over the bytes.
+fn shortest_digits(text: &[u8]) -> (Digits, i32) {
     let mut digits = Digits::default();
-    let mut point = int.len() as i32 + exp;
-    for b in int.bytes().chain(frac.bytes()) {
-        if b == b'0' && digits.len == 0 {
-            point -= 1;
-        } else {
-            digits.push(b);
+    let (mut point, mut integral) = (0, true);
+    for &b in text {
+        match b {
+            b'-' => {}
+            b'.' => integral = false,
+            // A leading zero: one place further right, if after the point.
+            b'0' if digits.len == 0 => point -= i32::from(!integral),
+            _ => {
+                digits.push(b);
+                point += i32::from(integral);
+            }
         }
     }
     while digits.len > 0 && digits.buf[digits.len - 1] == b'0' {
@@ -102,7 +140,7 @@ fn shortest_digits(text: &str) -> (Digits, i32) {
     (digits, point)
 }
 
-/// Up to 24 ASCII digits (Ryū's text of a double holds at most 17
+/// Up to 24 ASCII digits (Żmij's text of a double holds at most 17
 /// significant ones).
 #[derive(Default)]
 struct Digits {
@@ -128,6 +166,8 @@ impl std::ops::Deref for Digits {
 /// reader never sees a torn file.
 pub struct CsvOut {
     w: BufWriter<File>,
+    /// A row's text, kept from row to row.
+    line: Vec<u8>,
     tmp: PathBuf,
     dest: PathBuf,
 }
@@ -147,27 +187,28 @@ impl CsvOut {
         writeln!(w)?;
         Ok(CsvOut {
             w,
+            line: Vec::new(),
             tmp,
             dest: dest.to_path_buf(),
         })
     }
 
-    /// Appends one state.
+    /// Appends one state: the row formed whole, then written at once.
     pub fn row(&mut self, s: &State) -> anyhow::Result<()> {
-        let w = &mut self.w;
         let head = [
             s.time, s.phi, s.omega, s.alpha, s.psi, s.slider_x, s.slider_v, s.torque, s.mid_defl,
         ];
-        head.iter()
-            .chain(&s.elastic)
-            .enumerate()
-            .try_for_each(|(i, &v)| {
-                if i > 0 {
-                    w.write_all(b",")?;
-                }
-                write_number(w, v)
-            })
-            .and_then(|_| writeln!(w))
+        let line = &mut self.line;
+        line.clear();
+        for (i, &v) in head.iter().chain(&s.elastic).enumerate() {
+            if i > 0 {
+                line.push(b',');
+            }
+            push_number(line, v);
+        }
+        line.push(b'\n');
+        self.w
+            .write_all(line)
             .with_context(|| format!("cannot write {}", self.tmp.display()))
     }
 
@@ -332,7 +373,7 @@ mod tests {
         let mut buf = Vec::new();
         for v in values {
             buf.clear();
-            write_number(&mut buf, v).unwrap();
+            push_number(&mut buf, v);
             let got = std::str::from_utf8(&buf).unwrap();
             let want = std_text(v);
             if got == want {
