@@ -469,8 +469,11 @@ fn main() {
                             e.beyond_per_s,
                             e.beyond_per_s / f.beyond_per_s
                         ),
-                        (Err(why), _) | (_, Err(why)) => println!(
-                            "  of which the fixed cost (the command over {FLOOR_DURATION} s): not measured, a floor run failed: {why}"
+                        (Err(why), _) => println!(
+                            "  of which the fixed cost (the command over {FLOOR_DURATION} s): not measured, flexcrank's floor run failed: {why}"
+                        ),
+                        (_, Err(why)) => println!(
+                            "  of which the fixed cost (the command over {FLOOR_DURATION} s): not measured, Exudyn's floor run failed: {why}"
                         ),
                     }
                 }
