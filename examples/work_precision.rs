@@ -333,10 +333,9 @@ fn main() {
         }
     }
     let mut best = vec![f64::INFINITY; cases.len()];
-    let mut floor = vec![f64::INFINITY; cases.len()];
     let mut failed: Vec<Option<String>> = vec![None; cases.len()];
-    // A floor run's last failure, reported if none of its runs succeeded.
-    let mut floor_failed: Vec<Option<String>> = vec![None; cases.len()];
+    // Each case's fastest floor run, or the last failure while none ran.
+    let mut floor: Vec<Result<f64, String>> = vec![Err("no run".into()); cases.len()];
     for round in 0..rounds {
         for (i, c) in cases.iter().enumerate() {
             if failed[i].is_some() {
@@ -346,30 +345,21 @@ fn main() {
                 Ok(t) => best[i] = best[i].min(t),
                 Err(e) => failed[i] = Some(e),
             }
-            match run(&c.program, &c.floor_args()) {
-                Ok(t) => floor[i] = floor[i].min(t),
-                Err(e) => floor_failed[i] = Some(e),
+            match (run(&c.program, &c.floor_args()), &floor[i]) {
+                (Ok(t), Ok(b)) => floor[i] = Ok(b.min(t)),
+                (Ok(t), Err(_)) => floor[i] = Ok(t),
+                (Err(e), Err(_)) => floor[i] = Err(e),
+                (Err(_), Ok(_)) => {}
             }
         }
         eprintln!("round {} of {rounds} done", round + 1);
     }
     let mut results = Vec::new();
-    for ((((c, &wall), &fixed), f), ff) in cases
-        .iter()
-        .zip(&best)
-        .zip(&floor)
-        .zip(&failed)
-        .zip(&floor_failed)
-    {
+    for (((c, &wall), fixed), f) in cases.iter().zip(&best).zip(floor).zip(&failed) {
         if let Some(e) = f {
             println!("{} at h = {:e} s stopped: {e}", c.code, c.h);
             continue;
         }
-        let fixed = if fixed.is_finite() {
-            Ok(fixed)
-        } else {
-            Err(ff.clone().unwrap_or_else(|| "no run".into()))
-        };
         let x = columns(&c.csv);
         let n = x.len().min(r.len());
         assert!(n > 1000, "{}: {} rows", c.csv.display(), x.len());

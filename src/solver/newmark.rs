@@ -472,7 +472,6 @@ mod tests {
     #[test]
     fn high_frequencies_decay_by_the_spectral_radius() {
         // Units with Δt = 1: ω = ωΔt.
-        let recurrence = |sc: Newmark, wh: f64| sc.recurrence(wh);
         let radius = |a: &Matrix3<f64>| {
             a.complex_eigenvalues()
                 .iter()
@@ -496,19 +495,19 @@ mod tests {
                 }
                 let mat = |c: &[[f64; 3]]| Matrix3::from_fn(|i, j| c[j][i]);
                 let measured = mat(&cols[1..4]) * mat(&cols[0..3]).try_inverse().unwrap();
-                let expected = recurrence(sc, wh);
+                let expected = sc.recurrence(wh);
                 let scale = expected.abs().max();
                 assert!(
                     (measured - expected).abs().max() <= 1e-9 * scale,
                     "ρ∞ {rho}, ωΔt {wh}: {measured} against {expected}"
                 );
             }
-            let far = radius(&recurrence(sc, 1e9));
+            let far = radius(&sc.recurrence(1e9));
             assert!(
                 (far - rho).abs() < 2e-3,
                 "ρ∞ {rho}: radius {far} at ωΔt 1e9"
             );
-            let near = radius(&recurrence(sc, 0.01));
+            let near = radius(&sc.recurrence(0.01));
             assert!(
                 (1.0 - near).abs() < 1e-7,
                 "ρ∞ {rho}: radius {near} at ωΔt 0.01"
@@ -517,7 +516,7 @@ mod tests {
         // Newmark: radius 1 at every frequency (at 1e9 the eigenvalues of
         // the ill-conditioned recurrence lose 1e-5 to rounding).
         for wh in [0.01, 1.0, 1000.0] {
-            let plain = radius(&recurrence(Newmark::AVERAGE_ACCELERATION, wh));
+            let plain = radius(&Newmark::AVERAGE_ACCELERATION.recurrence(wh));
             assert!((plain - 1.0).abs() < 1e-9, "ωΔt {wh}: {plain}");
         }
     }

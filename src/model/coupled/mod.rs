@@ -153,13 +153,10 @@ struct Part {
     /// E over the boundary coordinates (row-major).
     e_bb: Vec<f64>,
     cond: Condensed,
-    /// The period-correcting mass ΔM = M′ − M over the link's coordinates
-    /// (row-major), where the config asks for it
-    /// ([`crate::solver::period`]).
-    dm: Option<Vec<f64>>,
-    /// ΔM's nonzero rows (the bending coordinates, link-local) and ΔM
-    /// over them (row-major, exactly symmetric): the residual's product
-    /// skips the axial zeros. Empty without the correction.
+    /// The period-correcting mass ΔM = M′ − M ([`crate::solver::period`]),
+    /// where the config asks for it: its nonzero rows (the bending
+    /// coordinates, link-local) and ΔM over them (row-major, exactly
+    /// symmetric; the rest of ΔM is zero). Empty without the correction.
     dm_rows: Vec<usize>,
     dm_sub: Vec<f64>,
     /// Scratch: interior right-hand side, t = Uᵀ E⁻¹ r, coefficients C Δξ.

@@ -178,12 +178,13 @@ impl Coupled {
     pub fn energy(&mut self) -> Result<(f64, f64), hub::NoClosure> {
         let mut m = self.mass_matrix()?;
         for part in [&self.crank, &self.rod] {
-            if let Some(dm) = &part.dm {
-                let n = part.body.n;
-                for i in 0..n {
-                    for j in 0..n {
-                        m[(part.offset + i, part.offset + j)] -= dm[i * n + j];
-                    }
+            let rows = &part.dm_rows;
+            if rows.is_empty() {
+                continue;
+            }
+            for (sub, &i) in part.dm_sub.chunks_exact(rows.len()).zip(rows) {
+                for (d, &j) in sub.iter().zip(rows) {
+                    m[(part.offset + i, part.offset + j)] -= d;
                 }
             }
         }

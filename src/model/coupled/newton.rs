@@ -121,7 +121,6 @@ impl Part {
             boundary,
             e_bb,
             cond,
-            dm,
             dm_rows,
             dm_sub,
             ri: vec![0.0; ni],

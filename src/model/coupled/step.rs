@@ -171,7 +171,7 @@ impl Coupled {
             dof_names,
             node_info,
         };
-        if c.rod.dm.is_some() {
+        if !c.rod.dm_rows.is_empty() {
             c.check_corrected_mass()?;
         }
         c.reset()?;
