@@ -248,4 +248,57 @@ mod tests {
         );
         println!("hub entries moved by up to {changed:e} of {:e}", m.amax());
     }
+
+    /// The energy is the physical one with the period correction on: at
+    /// the same state, a corrected engine's kinetic energy is the plain
+    /// engine's (its algorithmic mass M′ is taken back out), to rounding:
+    /// ε-sized differences in the mass matrix's entries, summed over its
+    /// ~n² = 900 products, are ~2·10⁻¹³ of the energy; 10⁻¹² is allowed
+    /// (measured: equal). ½żᵀΔMż, what would be left without it, is 10⁻⁸
+    /// of the energy after 0.1 s (the elastic rates are small beside the
+    /// rigid motion's) and must exceed the tolerance a hundredfold, so the
+    /// check can fail.
+    #[test]
+    fn the_energy_takes_the_algorithmic_mass_out() {
+        let config = |corrected: bool| {
+            ModelConfig::paper_max_stiffness()
+                .edited(|r| {
+                    r.formulation = crate::model::FormulationKind::Coupled;
+                    r.mesh.n_rod = 8;
+                    r.period_correction = corrected;
+                    r.dt = 2.5e-4;
+                })
+                .expect("a valid config")
+        };
+        let mut c = Coupled::new(&config(true)).expect("a corrected start");
+        let mut p = Coupled::new(&config(false)).expect("a plain start");
+        let dt = c.dt;
+        for k in 1..=400 {
+            crate::model::Formulation::step(&mut c, f64::from(k) * dt, 0.0).expect("a step");
+        }
+        p.z.copy_from_slice(&c.z);
+        p.zd.copy_from_slice(&c.zd);
+        let (tc, uc) = c.energy().expect("closes");
+        let (tp, up) = p.energy().expect("closes");
+        assert_eq!(uc, up, "the strain energy is the same function of z");
+        let tol = 1e-12 * tp;
+        assert!((tc - tp).abs() <= tol, "{tc:e} against {tp:e}");
+        // ½żᵀΔMż, what the correction would have added.
+        let dm = {
+            let rows = &c.rod.dm_rows;
+            let q = c.rod.coords(&c.zd);
+            let mut sum = 0.0;
+            for (sub, &i) in c.rod.dm_sub.chunks_exact(rows.len()).zip(rows) {
+                for (d, &j) in sub.iter().zip(rows) {
+                    sum += 0.5 * q[i] * d * q[j];
+                }
+            }
+            sum
+        };
+        println!(
+            "kinetic {tp:e}, off by {:e}, the correction's share {dm:e}",
+            tc - tp
+        );
+        assert!(dm.abs() > 100.0 * tol, "ΔM's share {dm:e} of {tp:e}");
+    }
 }
