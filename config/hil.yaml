@@ -44,7 +44,7 @@ flexcrank:
                                 #   torque step Newmark's rho_inf = 1 leaves the crank acceleration 9x its
                                 #   signal in error, 0.8 leaves 7 %); the accuracy above is at 0.8
     period_correction: false    # true: the rod's algorithmic mass cancels Newmark's period error (needs
-                                #   spectral_radius 1; 0.10 % rms at 2.5e-4 s, docs/engine.md), not for
+                                #   spectral_radius 1; 0.04 % rms at 2.5e-4 s, docs/engine.md), not for
                                 #   stepped commands, whose unresolved modes then ring undamped
     formulation: coupled        # rigid and elastic motion together: the drive feels the rod
     initial:

@@ -19,7 +19,7 @@
 //!   5·10⁻⁴ and 10⁻³ s, the coupled one with generalized-α at
 //!   config/hil.yaml's ρ∞ = 0.8, and the coupled one with the period
 //!   correction (`period_correction`) at the divisors of 1 ms up to
-//!   5·10⁻⁴ s (which its start refuses), the last also with a Newton
+//!   10⁻³ s (which its start refuses), the last also with a Newton
 //!   tolerance of 10⁻⁶ (`newton_tolerance`) instead of 10⁻⁹. Each a whole command (`simulate`, the script) over
 //!   2 s with a CSV row every 1 ms, timed from start to exit; ROUNDS
 //!   rounds (default 3), every case once per round, the best time kept;
@@ -52,8 +52,18 @@ const DURATION: f64 = 2.0;
 const EXUDYN_STEPS: [f64; 5] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4];
 const FLEX_STEPS: [f64; 7] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3];
 /// The period-corrected series' steps: the divisors of 1 ms up to the
-/// first the start refuses (5·10⁻⁴ s: the mechanism's mass indefinite).
-const CORRECTED_STEPS: [f64; 8] = [1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 2.5e-4, 1.0 / 3000.0, 5e-4];
+/// first the start refuses (10⁻³ s: the mechanism's mass indefinite).
+const CORRECTED_STEPS: [f64; 9] = [
+    1e-5,
+    2e-5,
+    5e-5,
+    1e-4,
+    2e-4,
+    2.5e-4,
+    1.0 / 3000.0,
+    5e-4,
+    1e-3,
+];
 const REFERENCE_STEP: f64 = 2.5e-6;
 const GOAL_RMS: f64 = 0.5;
 /// A tighter accuracy, where the period correction's order shows more.

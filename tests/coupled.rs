@@ -674,15 +674,16 @@ fn the_configs_spectral_radius_stops_the_crank_ringing_after_a_torque_step() {
 /// paper's torque law: the reference is the plain rule at 10⁻⁵ s, whose
 /// own step error there is 0.02 % RMS of mid_defl (tests/exudyn.rs), so
 /// differences near that are the reference's. At 2.5·10⁻⁴ s the plain
-/// rule is off by about 1 % of the peak, nearly all of it the first
-/// mode's period elongation; the corrected mass cancels that to the next
-/// order: at most a fifth of the plain error and within 0.5 %, and at
-/// 10⁻⁴ s within 0.1 % (measured: plain 1.96 %, corrected 0.32 %, and
-/// 0.009 % at 10⁻⁴ s; this first second holds the start's ringing, so
-/// the figures are larger than over tests/exudyn.rs's 2 s). The
-/// modes the config reports stay the physical ones, and a step that
-/// makes the mechanism's mass indefinite (5·10⁻⁴ s here) is refused at
-/// the start, naming the key.
+/// rule is off by about 2 % of the peak, nearly all of it the first
+/// mode's period elongation; the corrected mass cancels the rod's modes'
+/// elongation whole: within 0.1 % and a twentieth of the plain error, and
+/// at 10⁻⁴ s within 0.1 % too (measured: plain 1.96 %, corrected 0.022 %,
+/// and 0.017 % at 10⁻⁴ s, both at the reference's own error; this first
+/// second holds the start's ringing, so the figures are larger than over
+/// tests/exudyn.rs's 2 s). The modes the config reports stay the physical
+/// ones, and a step that makes the mechanism's mass indefinite (10⁻³ s
+/// here, where the rod's modes above 290 Hz are held at half their mass)
+/// is refused at the start, naming the key.
 #[test]
 fn the_period_correction_cancels_the_period_error_and_refuses_an_indefinite_mass() {
     let at = |dt: f64, period: bool| {
@@ -713,7 +714,7 @@ fn the_period_correction_cancels_the_period_error_and_refuses_an_indefinite_mass
     );
     assert!(plain > 0.005, "the plain rule's error at 2.5e-4 s: {plain}");
     assert!(
-        corrected <= 0.2 * plain && corrected <= 0.005,
+        corrected <= 0.05 * plain && corrected <= 0.001,
         "{corrected} against {plain}"
     );
     assert!(fine <= 0.001, "corrected at 1e-4 s: {fine}");
@@ -728,25 +729,23 @@ fn the_period_correction_cancels_the_period_error_and_refuses_an_indefinite_mass
     };
     assert_eq!(modes(true), modes(false), "the modes are the links' own");
 
-    let Err(refused) = Simulator::new(&at(5e-4, true)) else {
-        panic!("5e-4 s with the period correction must be refused");
+    let Err(refused) = Simulator::new(&at(1e-3, true)) else {
+        panic!("1e-3 s with the period correction must be refused");
     };
     let text = format!("{refused:#}");
-    assert!(
-        text.contains("period_correction at dt = 0.0005 s"),
-        "{text}"
-    );
+    assert!(text.contains("period_correction at dt = 0.001 s"), "{text}");
 }
 
 /// `newton_tolerance` trades the Newton iteration's own error for speed
-/// where the step's error is far larger. At 1/3000 s with the period
+/// where the step's error is larger. At 1/3000 s with the period
 /// correction (n_rod = 8, 1 s of the paper's torque law) the rule is off
-/// by 0.24 % RMS of mid_defl against Exudyn (tests/exudyn.rs); 10⁻⁶
-/// instead of the default 10⁻⁹ must move mid_defl by under a fifth of
-/// that (which adds at most 2 % to the total error if the two are
-/// uncorrelated, as a Newton residue and a period error are), and take
-/// under three quarters of the default's iterations (measured: moved by
-/// 0.035 % of the peak, 1.43 iterations a step against 2.39; the default
+/// by 0.079 % RMS of mid_defl against Exudyn (tests/exudyn.rs); 10⁻⁶
+/// instead of the default 10⁻⁹ must move mid_defl by under 0.6 of that
+/// (which adds at most 17 % to the total error if the two are
+/// uncorrelated, as a Newton residue and a step's error are: √(1 + 0.6²)),
+/// and take under three quarters of the default's iterations (measured:
+/// moved by 0.039 % of the peak, 1.48 iterations a step against 2.51;
+/// against Exudyn the total went from 0.073 to 0.079 %; the default
 /// itself is within 10⁻⁶ of the peak of a converged 10⁻¹²).
 #[test]
 fn a_looser_newton_tolerance_saves_iterations_within_the_steps_error() {
@@ -782,7 +781,7 @@ fn a_looser_newton_tolerance_saves_iterations_within_the_steps_error() {
         "newton_tolerance 1e-6 at 1/3000 s: mid_defl moved by {:.4} % of its peak; {n_loose:.2} iterations a step against {n_strict:.2}",
         100.0 * moved
     );
-    assert!(moved < 0.2 * 2.4e-3, "{moved}");
+    assert!(moved < 0.6 * 7.9e-4, "{moved}");
     assert!(n_loose < 0.75 * n_strict, "{n_loose} against {n_strict}");
     let Err(e) = ModelConfig::paper_max_stiffness().edited(|r| r.newton_tolerance = Some(1e-6))
     else {

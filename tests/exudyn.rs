@@ -172,32 +172,47 @@ fn coupled_is_closer_to_exudyn_than_ked() {
     // The period correction (model key period_correction): the plain
     // rule's error at these steps is the first mode's period elongation
     // (the work-precision bench prints its spectrum), which the corrected
-    // mass cancels to the next order. At 2.5·10⁻⁴ and 1/3000 s on the
-    // converged mesh it must stay within the same budget, 0.5 % RMS and
-    // 1e-3 rad, where the plain rule is 1 % and more, and be at least 3
-    // times closer than the plain rule at the same step. Measured 0.100 %
-    // and 0.236 % RMS (plain 1.5 % and 2.3 %).
-    for dt in [2.5e-4, 1.0 / 3000.0] {
+    // mass cancels for each of the rod's modes. At 2.5·10⁻⁴ and 1/3000 s
+    // on the converged mesh it must stay within 0.1 % RMS (where the
+    // plain rule is 1.5 % and more) and 1e-3 rad, and be at least ten
+    // times closer than the plain rule at the same step. Measured 0.038 %
+    // and 0.071 % RMS (plain 1.51 % and 2.29 %); the rest is no longer
+    // the first mode's period (this reference's own step, 10⁻⁵ s, is
+    // 0.02 % away from the converged one, and the mechanism's first mode
+    // is not the rod's own). At 5·10⁻⁴ s mid_defl stays within 0.5 %,
+    // but φ drifts past 1e-3 rad: the rule's error in the rigid motion,
+    // which the correction does not touch (the plain rule's |Δφ(2 s)|
+    // at that step, within a quarter; measured 1.8·10⁻³ and 1.9·10⁻³).
+    for dt in [2.5e-4, 1.0 / 3000.0, 5e-4] {
         let corrected = distance(
             &ours_full(FormulationKind::Coupled, 8, dt, 1.0, true),
             &reference,
         );
         let plain = distance(&ours_at(FormulationKind::Coupled, 8, dt), &reference);
         eprintln!(
-            "  period-corrected at {dt:e} s, n_rod = 8: RMS {:.3} % (plain {:.3} %), max {:.3} %, |Δφ(2 s)| {:.1e} rad",
+            "  period-corrected at {dt:e} s, n_rod = 8: RMS {:.3} % (plain {:.3} %), max {:.3} %, |Δφ(2 s)| {:.1e} rad (plain {:.1e})",
             100.0 * corrected[2],
             100.0 * plain[2],
             100.0 * corrected[3],
-            corrected[1]
+            corrected[1],
+            plain[1]
         );
-        assert!(
-            corrected[2] <= 0.005 && corrected[1] <= 1e-3,
-            "{dt}: {corrected:?}"
-        );
-        assert!(
-            3.0 * corrected[2] <= plain[2],
-            "{dt}: {corrected:?} against plain {plain:?}"
-        );
+        if dt < 4e-4 {
+            assert!(
+                corrected[2] <= 0.001 && corrected[1] <= 1e-3,
+                "{dt}: {corrected:?}"
+            );
+            assert!(
+                10.0 * corrected[2] <= plain[2],
+                "{dt}: {corrected:?} against plain {plain:?}"
+            );
+        } else {
+            assert!(corrected[2] <= 0.005, "{dt}: {corrected:?}");
+            assert!(
+                corrected[1] > 1e-3 && (corrected[1] / plain[1] - 1.0).abs() <= 0.25,
+                "{dt}: {corrected:?} against plain {plain:?}"
+            );
+        }
     }
 }
 

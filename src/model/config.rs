@@ -240,9 +240,9 @@ pub struct RawModel {
     /// (SI units; see [`crate::model::coupled`]). Absent: 10⁻⁹, which
     /// leaves ~10⁻¹² rad in φ. A looser one buys speed at large steps,
     /// where the rule's own error is far larger: at 1/3000 s with the
-    /// period correction 10⁻⁶ takes 1.4 iterations a step instead of 2.4
-    /// and moves mid_defl by 3.5·10⁻⁴ of its peak, against the step's own
-    /// 2.4·10⁻³ (tests/coupled.rs). From 10⁻¹² to 10⁻³; coupled only.
+    /// period correction 10⁻⁶ takes 1.5 iterations a step instead of 2.5
+    /// and moves mid_defl by 3.9·10⁻⁴ of its peak, against the step's own
+    /// 7.9·10⁻⁴ (tests/coupled.rs). From 10⁻¹² to 10⁻³; coupled only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub newton_tolerance: Option<f64>,
     /// Initial crank state.

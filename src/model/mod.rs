@@ -30,7 +30,7 @@ pub enum StartError {
     Mass(#[source] NotPositiveDefinite),
     /// `period_correction` at this step makes the mechanism's mass
     /// indefinite at some crank angle (checked at the start over a turn).
-    #[error("period_correction at dt = {dt} s makes the mechanism's mass indefinite at crank angle {phi:.3} rad: take a smaller dt (the rod's bending mass falls towards a third in the modes the step does not resolve, and they couple to the mechanism's rigid motion)")]
+    #[error("period_correction at dt = {dt} s makes the mechanism's mass indefinite at crank angle {phi:.3} rad: take a smaller dt (the rod's bending mass is halved in the modes the step does not resolve, and they couple to the mechanism's rigid motion)")]
     PeriodCorrection {
         /// The step, s.
         dt: f64,
@@ -398,14 +398,17 @@ mod tests {
     /// The step size guard. The trapezoidal rule is warned about below 20
     /// steps per period, as before the guard knew other rules. With the
     /// period correction, the error is the corrected mode's, written out
-    /// here: mass m′ = 1 − (t/6)/(1 + t/4), stepped as ωΔt/√m′ by the
-    /// trapezoidal rule; at the work-precision bench's first mode (262.69
-    /// Hz at φ = 0) and 1/3000 s (11.4 steps a period) it is about
-    /// 0.16 %, within the guard, and the step the guard allows is larger
-    /// than the plain rule's. Generalized-α at ρ∞ = 0.8 has the larger
-    /// error, so it allows a smaller one. Every rule's error grows with
-    /// ωΔt over the bisection's range, so the largest step it finds is
-    /// the only crossing of the limit.
+    /// here: mass m′ = ((ωΔt/2)/tan(ωΔt/2))², at least ½, stepped as
+    /// ωΔt/√m′ by the trapezoidal rule. At the work-precision bench's
+    /// first mode (262.69 Hz at φ = 0) and 1/3000 s (11.4 steps a period)
+    /// the factor is above its floor and the error nought to rounding;
+    /// past the floor (ωΔt 1.82) it grows, and the guard's limit comes at
+    /// ωΔt = 1.853 (3.4 steps a period), almost six times the plain
+    /// rule's step. Generalized-α at ρ∞ = 0.8 has the larger error, so it
+    /// allows a smaller one. Every rule's error grows with ωΔt over the
+    /// bisection's range (the corrected one's from nought past the
+    /// floor), so the largest step it finds is the only crossing of the
+    /// limit.
     #[test]
     fn the_guard_holds_every_rule_to_the_trapezoidal_error_at_20_steps() {
         let f1 = 262.69;
@@ -418,25 +421,24 @@ mod tests {
         let fine = at(MIN_STEPS_PER_PERIOD, plain, false);
         assert!((fine.max_dt * f1 * MIN_STEPS_PER_PERIOD - 1.0).abs() < 1e-9);
 
+        let tau = std::f64::consts::TAU;
         let dt = 1.0 / 3000.0;
         let c = Resolution::new(f1, dt, plain, true);
-        let wh = std::f64::consts::TAU * f1 * dt;
-        let t = wh * wh;
-        let we = wh / (1.0 - (t / 6.0) / (1.0 + t / 4.0)).sqrt();
-        let want = wh / (2.0 * (we / 2.0).atan()) - 1.0;
-        assert!(
-            (c.period_error - want).abs() < 1e-12,
-            "{} against {want}",
-            c.period_error
-        );
-        assert!(
-            (0.001..0.002).contains(&c.period_error),
-            "{}",
-            c.period_error
-        );
+        assert!(c.period_error.abs() < 1e-12, "{}", c.period_error);
         assert!(!c.is_coarse() && c.warning(dt).is_none());
+        // Past the floor: ω′ = √2 ω, and the period is ωΔt / (2 atan(ωΔt/√2)).
+        let wh = 1.84;
+        let held = Resolution::new(f1, wh / (tau * f1), plain, true);
+        let want = wh / (2.0 * (wh / 2f64.sqrt()).atan()) - 1.0;
         assert!(
-            c.max_dt > 1.5 * fine.max_dt,
+            want > 0.0 && (held.period_error - want).abs() < 1e-12,
+            "{} against {want}",
+            held.period_error
+        );
+        let limit = c.max_dt * tau * f1;
+        assert!((1.852..1.854).contains(&limit), "ωΔt {limit}");
+        assert!(
+            c.max_dt > 5.0 * fine.max_dt,
             "{} against {}",
             c.max_dt,
             fine.max_dt
@@ -466,8 +468,14 @@ mod tests {
             for k in 1..=300 {
                 let wh = 0.01 * f64::from(k);
                 let e = Resolution::elongation(scheme, corrected, wh);
+                // Corrected, nought to rounding up to the floor.
+                let rising = if corrected && wh <= 1.82 {
+                    e.abs() < 1e-12
+                } else {
+                    e > last
+                };
                 assert!(
-                    e > last,
+                    rising,
                     "{scheme:?}, corrected {corrected}: {e} at ωΔt {wh} after {last}"
                 );
                 last = e;
