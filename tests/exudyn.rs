@@ -177,12 +177,13 @@ fn coupled_is_closer_to_exudyn_than_ked() {
     // plain rule is 1.5 % and more) and 1e-3 rad, and be at least ten
     // times closer than the plain rule at the same step. Measured 0.038 %
     // and 0.071 % RMS (plain 1.51 % and 2.29 %); the rest is no longer
-    // the first mode's period (this reference's own step, 10⁻⁵ s, is
-    // 0.02 % away from the converged one, and the mechanism's first mode
-    // is not the rod's own). At 5·10⁻⁴ s mid_defl stays within 0.5 %,
-    // but φ drifts past 1e-3 rad: the rule's error in the rigid motion,
-    // which the correction does not touch (the plain rule's |Δφ(2 s)|
-    // at that step, within a quarter; measured 1.8·10⁻³ and 1.9·10⁻³).
+    // the first mode's period (the model's own distance from Exudyn's
+    // rod is 0.02 % at 10⁻⁵ s, and the mechanism's first mode is not the
+    // rod's own, whose modes the mass is formed from). At 5·10⁻⁴ s
+    // mid_defl stays within 0.5 %, but φ drifts past 1e-3 rad: the
+    // rule's error in the rigid motion, which the correction does not
+    // touch, so |Δφ(2 s)| must be the plain rule's at that step, within
+    // a quarter (measured 1.9·10⁻³ against 1.8·10⁻³).
     for dt in [2.5e-4, 1.0 / 3000.0, 5e-4] {
         let corrected = distance(
             &ours_full(FormulationKind::Coupled, 8, dt, 1.0, true),
@@ -209,7 +210,7 @@ fn coupled_is_closer_to_exudyn_than_ked() {
         } else {
             assert!(corrected[2] <= 0.005, "{dt}: {corrected:?}");
             assert!(
-                corrected[1] > 1e-3 && (corrected[1] / plain[1] - 1.0).abs() <= 0.25,
+                (corrected[1] / plain[1] - 1.0).abs() <= 0.25,
                 "{dt}: {corrected:?} against plain {plain:?}"
             );
         }

@@ -9,7 +9,7 @@
 //! M′ instead of M, formed once from the link's modes. In a mode of
 //! (K, M) of frequency ω the rule steps a mass m′ as a mode of ω/√m′, and
 //!
-//!   m′ = ((ωΔt/2) / tan(ωΔt/2))²  (= 1 − t/6 + t²/240 − …, t = (ωΔt)²)
+//!   m′ = ((ωΔt/2) / tan(ωΔt/2))²  (= 1 − t/6 + t²/240 + …, t = (ωΔt)²)
 //!
 //! makes its discrete frequency (2/Δt) atan(ωΔt/(2√m′)) exactly ω: the
 //! period elongation is gone, not only its leading term. m′ falls from 1
