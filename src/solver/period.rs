@@ -82,7 +82,7 @@ pub fn correction(m: &DMatrix<f64>, k: &DMatrix<f64>, dt: f64) -> Option<DMatrix
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::fem::beam::{local_mass, local_stiffness, BeamProps};
 
@@ -117,7 +117,7 @@ mod tests {
     }
 
     /// The generalized eigenvalues of (a, b), ascending.
-    fn eig(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Vec<f64> {
+    pub(crate) fn eig(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Vec<f64> {
         let linv = b.clone().cholesky().unwrap().l().try_inverse().unwrap();
         let s = &linv * a * linv.transpose();
         let mut v: Vec<f64> = ((&s + s.transpose()) * 0.5)

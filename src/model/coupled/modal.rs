@@ -201,6 +201,19 @@ mod tests {
     use super::Coupled;
     use crate::model::ModelConfig;
 
+    /// The paper's mechanism, coupled at n_rod = 8, at step `dt`, with or
+    /// without the period correction.
+    fn at(dt: f64, corrected: bool) -> ModelConfig {
+        ModelConfig::paper_max_stiffness()
+            .edited(|r| {
+                r.formulation = crate::model::FormulationKind::Coupled;
+                r.mesh.n_rod = 8;
+                r.period_correction = corrected;
+                r.dt = dt;
+            })
+            .expect("a valid config")
+    }
+
     /// The hub's rows and columns formed again at each of a turn's crank
     /// angles and deflections, over the mass matrix of the start, give the
     /// whole matrix formed there (the interiors' blocks do not depend on
@@ -211,15 +224,7 @@ mod tests {
     /// change over the turn.
     #[test]
     fn the_hub_refresh_gives_the_whole_mass_matrix() {
-        let cfg = ModelConfig::paper_max_stiffness()
-            .edited(|r| {
-                r.formulation = crate::model::FormulationKind::Coupled;
-                r.mesh.n_rod = 8;
-                r.period_correction = true;
-                r.dt = 2.5e-4;
-            })
-            .expect("a valid config");
-        let mut c = Coupled::new(&cfg).expect("a corrected start");
+        let mut c = Coupled::new(&at(2.5e-4, true)).expect("a corrected start");
         let mut m = c.mass_matrix().expect("closes at the start");
         let mut changed = 0.0_f64;
         for k in 1..12 {
@@ -260,18 +265,8 @@ mod tests {
     /// check can fail.
     #[test]
     fn the_energy_takes_the_algorithmic_mass_out() {
-        let config = |corrected: bool| {
-            ModelConfig::paper_max_stiffness()
-                .edited(|r| {
-                    r.formulation = crate::model::FormulationKind::Coupled;
-                    r.mesh.n_rod = 8;
-                    r.period_correction = corrected;
-                    r.dt = 2.5e-4;
-                })
-                .expect("a valid config")
-        };
-        let mut c = Coupled::new(&config(true)).expect("a corrected start");
-        let mut p = Coupled::new(&config(false)).expect("a plain start");
+        let mut c = Coupled::new(&at(2.5e-4, true)).expect("a corrected start");
+        let mut p = Coupled::new(&at(2.5e-4, false)).expect("a plain start");
         let dt = c.dt;
         for k in 1..=400 {
             crate::model::Formulation::step(&mut c, f64::from(k) * dt, 0.0).expect("a step");
@@ -300,5 +295,42 @@ mod tests {
             tc - tp
         );
         assert!(dm.abs() > 100.0 * tol, "ΔM's share {dm:e} of {tp:e}");
+    }
+
+    /// The step size guard takes the corrected first mode's period error
+    /// for nought (`Resolution`), but the mass is formed from the rod's
+    /// own modes, not the mechanism's. The mechanism's first mode at φ = 0
+    /// (262.69 Hz, crank free, as `first_mode_resolution` takes it),
+    /// stepped by the trapezoidal rule on the corrected mass, keeps its
+    /// period within 0.02 % at the steps a 1-kHz plant takes, a fortieth
+    /// of the guard's limit (0.82 %), where the plain rule's is 0.23 % at
+    /// 10⁻⁴ s and 5.4 % at 5·10⁻⁴ s (measured: 0.0000, 0.0009, 0.0027
+    /// and 0.0142 % short; the rounding in the mass matrices, residual
+    /// differences, is below the 10⁻⁴-s case's 5·10⁻⁷).
+    #[test]
+    fn the_mechanisms_first_mode_keeps_its_period_with_the_correction() {
+        use crate::solver::period::tests::eig;
+        for dt in [1e-4, 2.5e-4, 1.0 / 3000.0, 5e-4] {
+            let mut c = Coupled::new(&at(dt, true)).expect("a corrected start");
+            let mut p = Coupled::new(&at(dt, false)).expect("a plain start");
+            // φ = 0 at rest: the committed state after `new`.
+            let corrected = c.mass_matrix().expect("closes");
+            let plain = p.mass_matrix().expect("closes");
+            let k = p.stiffness_matrix();
+            // Mode 0 is the rigid rotation (ω² at rounding).
+            let (w, w_mod) = (eig(&k, &plain)[1].sqrt(), eig(&k, &corrected)[1].sqrt());
+            let f1 = w / std::f64::consts::TAU;
+            assert!((262.0..263.5).contains(&f1), "the first mode at {f1} Hz");
+            // The rule steps ω′ at (2/Δt) atan(ω′Δt/2): the period's error.
+            let stepped = |om: f64| w / (2.0 / dt * (om * dt / 2.0).atan()) - 1.0;
+            let (e_plain, e_corrected) = (stepped(w), stepped(w_mod));
+            println!(
+                "dt {dt:e}: period error plain {:.4} %, corrected {:.4} %",
+                100.0 * e_plain,
+                100.0 * e_corrected
+            );
+            assert!(e_plain > 2e-3, "{dt}: plain {e_plain:e}");
+            assert!(e_corrected.abs() <= 2e-4, "{dt}: corrected {e_corrected:e}");
+        }
     }
 }
