@@ -14,7 +14,7 @@
 //! makes its discrete frequency (2/Δt) atan(ωΔt/(2√m′)) exactly ω: the
 //! period elongation is gone, not only its leading term. m′ falls from 1
 //! at ωΔt = 0 towards 0 at ωΔt = π, where no mass would do; it is held at
-//! [`FLOOR`] = ½ from ωΔt = 1.82 up (4.3 steps a period), the modes no
+//! [`FLOOR`] = ½ from ωΔt = 1.82 up (3.5 steps a period), the modes no
 //! step of a 1-kHz plant resolves. With M = LLᵀ and L⁻¹KL⁻ᵀ = QΛQᵀ,
 //!
 //!   M′ = M + (LQ) diag(m′ᵢ − 1) (LQ)ᵀ,
