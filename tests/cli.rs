@@ -137,6 +137,52 @@ fn simulate_writes_the_documented_csv() {
     assert!(!dir.path().join("run.csv.partial").exists());
 }
 
+/// `--columns` writes the named columns in the order named, each cell the
+/// same text as in the full CSV of the same run; a name the config has
+/// not, or one named twice, is refused (exit 2) before any file appears.
+#[test]
+fn columns_picks_the_named_columns_of_the_full_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let (full, some) = (dir.path().join("full.csv"), dir.path().join("some.csv"));
+    let run = |out: &Path, extra: &[&str]| {
+        simulate(
+            "paper-max-stiffness.yaml",
+            "0.01",
+            out.to_str().unwrap(),
+            extra,
+        )
+    };
+    let o = run(&full, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&some, &["--columns", "mid_defl,t,w3,phi"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = |p: &Path| -> Vec<Vec<String>> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect()
+    };
+    let (full, some) = (table(&full), table(&some));
+    assert_eq!(some[0], ["mid_defl", "t", "w3", "phi"]);
+    assert_eq!(some.len(), full.len(), "a row for each of the full CSV's");
+    let at: Vec<usize> = some[0]
+        .iter()
+        .map(|n| full[0].iter().position(|h| h == n).unwrap())
+        .collect();
+    for (a, b) in some.iter().zip(&full).skip(1) {
+        let want: Vec<&String> = at.iter().map(|&i| &b[i]).collect();
+        assert_eq!(a.iter().collect::<Vec<_>>(), want);
+    }
+    let bad = dir.path().join("bad.csv");
+    let o = run(&bad, &["--columns", "t,theta9"]);
+    assert_failed(&o, 2, "no column \"theta9\"");
+    assert!(stderr(&o).contains("mid_defl, u2, w2"), "{}", stderr(&o));
+    let o = run(&bad, &["--columns", "t,phi,t"]);
+    assert_failed(&o, 2, "\"t\" is named twice");
+    assert!(!bad.exists() && !dir.path().join("bad.csv.partial").exists());
+}
+
 #[test]
 fn sample_interval_zero_writes_every_step() {
     let dir = tempfile::tempdir().unwrap();

@@ -12,6 +12,8 @@ use anyhow::Context;
 use flexcrank::State;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use super::BadInput;
+
 pub use flexcrank::files::{partial_path, write_atomic};
 
 /// Appends `v` as the shortest text that parses back to the same bits:
@@ -162,32 +164,79 @@ impl std::ops::Deref for Digits {
     }
 }
 
+/// The columns every CSV of states starts with; the elastic DOFs follow.
+pub const STATE_COLUMNS: [&str; 9] = [
+    "t", "phi", "omega", "alpha", "psi", "slider_x", "slider_v", "torque", "mid_defl",
+];
+
 /// A CSV file written to `<name>.partial` and renamed on success, so a
 /// reader never sees a torn file.
 pub struct CsvOut {
     w: BufWriter<File>,
     /// A row's text, kept from row to row.
     line: Vec<u8>,
+    /// The columns written, as indices into [`STATE_COLUMNS`] then the
+    /// elastic DOFs; None: all of them, in that order.
+    pick: Option<Vec<usize>>,
     tmp: PathBuf,
     dest: PathBuf,
 }
 
+/// The indices of `names` among [`STATE_COLUMNS`] then `dof_names`, in the
+/// order given, or what is wrong with them: an unknown name (the error
+/// lists the known ones), one named twice, or none.
+pub fn pick_columns(names: &[String], dof_names: &[String]) -> Result<Vec<usize>, BadInput> {
+    let known: Vec<&str> = STATE_COLUMNS
+        .iter()
+        .copied()
+        .chain(dof_names.iter().map(String::as_str))
+        .collect();
+    let mut pick = Vec::with_capacity(names.len());
+    for name in names {
+        let Some(i) = known.iter().position(|k| k == name) else {
+            return Err(BadInput(format!(
+                "--columns: no column {name:?} for this config; its columns are {}",
+                known.join(", ")
+            )));
+        };
+        if pick.contains(&i) {
+            return Err(BadInput(format!("--columns: {name:?} is named twice")));
+        }
+        pick.push(i);
+    }
+    if pick.is_empty() {
+        return Err(BadInput("--columns: no column named".into()));
+    }
+    Ok(pick)
+}
+
 impl CsvOut {
     /// Creates `<dest>.partial` and writes the header: the simulate columns,
-    /// then the elastic DOF names.
-    pub fn create(dest: &Path, dof_names: &[String]) -> anyhow::Result<Self> {
+    /// then the elastic DOF names; or the columns `pick` names
+    /// ([`pick_columns`] of the same `dof_names`), in its order.
+    pub fn create(
+        dest: &Path,
+        dof_names: &[String],
+        pick: Option<Vec<usize>>,
+    ) -> anyhow::Result<Self> {
         let tmp = partial_path(dest);
         let f = File::create(&tmp)
             .with_context(|| format!("cannot create output {}", tmp.display()))?;
         let mut w = BufWriter::with_capacity(1 << 16, f);
-        write!(w, "t,phi,omega,alpha,psi,slider_x,slider_v,torque,mid_defl")?;
-        for n in dof_names {
-            write!(w, ",{n}")?;
+        let name = |i: usize| match STATE_COLUMNS.get(i) {
+            Some(n) => n,
+            None => dof_names[i - STATE_COLUMNS.len()].as_str(),
+        };
+        let all: Vec<usize> = (0..STATE_COLUMNS.len() + dof_names.len()).collect();
+        for (k, &i) in pick.as_deref().unwrap_or(&all).iter().enumerate() {
+            let sep = if k > 0 { "," } else { "" };
+            write!(w, "{sep}{}", name(i))?;
         }
         writeln!(w)?;
         Ok(CsvOut {
             w,
             line: Vec::new(),
+            pick,
             tmp,
             dest: dest.to_path_buf(),
         })
@@ -200,11 +249,28 @@ impl CsvOut {
         ];
         let line = &mut self.line;
         line.clear();
-        for (i, &v) in head.iter().chain(&s.elastic).enumerate() {
-            if i > 0 {
-                line.push(b',');
+        match &self.pick {
+            None => {
+                for (i, &v) in head.iter().chain(&s.elastic).enumerate() {
+                    if i > 0 {
+                        line.push(b',');
+                    }
+                    push_number(line, v);
+                }
             }
-            push_number(line, v);
+            Some(pick) => {
+                for (k, &i) in pick.iter().enumerate() {
+                    if k > 0 {
+                        line.push(b',');
+                    }
+                    // The state's DOFs are the header's: one simulator's.
+                    let v = match head.get(i) {
+                        Some(&v) => v,
+                        None => s.elastic[i - head.len()],
+                    };
+                    push_number(line, v);
+                }
+            }
         }
         line.push(b'\n');
         self.w
@@ -292,7 +358,10 @@ impl Progress {
         }
     }
 
-    /// Moves the bar.
+    /// Moves the bar, once shown: until then it is left where it is, since
+    /// indicatif reads the clock at every move (a whole run's rows' worth
+    /// of reads where stderr is not a terminal), and the first move after
+    /// showing it sets the position all the same.
     pub fn set(&self, pos: u64) {
         if self.tty
             && !self.shown.load(Ordering::Relaxed)
@@ -304,7 +373,9 @@ impl Progress {
                 None => self.bar.set_draw_target(ProgressDrawTarget::stderr()),
             }
         }
-        self.bar.set_position(pos);
+        if self.shown.load(Ordering::Relaxed) {
+            self.bar.set_position(pos);
+        }
     }
 
     /// Clears the bar.

@@ -130,7 +130,7 @@ fn simulate_case(
         .context("cannot start the simulator")?
         .dof_names()
         .to_vec();
-    let mut csv = CsvOut::create(out, &sim_names)?;
+    let mut csv = CsvOut::create(out, &sim_names, None)?;
     case.trace.reserve(steps as usize + 1);
     case.angle.reserve(steps as usize + 1);
     let mut failure = None;

@@ -17,15 +17,15 @@ use flexcrank::ros::visuals::{robot_description, Visuals};
 use flexcrank::sim::Envelope;
 use flexcrank::{Simulator, State};
 
-use super::output::{CsvOut, Progress};
+use super::output::{pick_columns, CsvOut, Progress};
 use super::{load_params, steps_for};
 
 /// Runs the mechanism for a given time and writes the response to CSV.
 ///
 /// Columns: t, phi, omega, alpha, psi, slider_x, slider_v, torque, mid_defl,
 /// then every elastic DOF (u<n>, w<n> in m; theta<n> in rad; node numbers as
-/// in the paper, O = 1; theta<n>_crank / theta<n>_rod at the crank pin).
-/// SI units; phi is not wrapped. mid_defl is the rod midspan's transverse
+/// in the paper, O = 1; theta<n>_crank / theta<n>_rod at the crank pin), or
+/// those --columns names. SI units; phi is not wrapped. mid_defl is the rod midspan's transverse
 /// deflection relative to the chord A–B. The torque source in the config
 /// applies; `command` sources get zero supplied torque here.
 #[derive(clap::Args, Debug)]
@@ -42,6 +42,10 @@ pub struct Args {
     /// Time between CSV rows, s; a multiple of the solver's dt. 0 writes every step.
     #[arg(long, value_name = "SECONDS", default_value_t = 1e-3)]
     sample_interval: f64,
+    /// Write only these columns, in this order (comma-separated names from
+    /// the full header, e.g. t,phi,mid_defl); default: all of them.
+    #[arg(long, value_name = "NAMES", value_delimiter = ',')]
+    columns: Option<Vec<String>>,
     /// Also write a rosbag2 bag (MCAP) of what the node would publish:
     /// /robot_description, then at every control tick (node.publish_rate)
     /// joint_states, mechanism_state, /clock and /tf, and the markers at
@@ -166,8 +170,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         },
     });
     let strength = Strength::new(sim.config(), sim.node_info());
+    let pick = match &a.columns {
+        Some(names) => Some(pick_columns(names, sim.dof_names())?),
+        None => None,
+    };
     let mut bag = SimBag::create(&a, &sim, &params)?;
-    let mut out = CsvOut::create(&a.output, sim.dof_names())?;
+    let mut out = CsvOut::create(&a.output, sim.dof_names(), pick)?;
     out.row(sim.state())?;
     let bar = Progress::new(total);
     let tick = bag.as_ref().map_or(u64::MAX, |b| b.every);
