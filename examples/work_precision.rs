@@ -20,11 +20,13 @@
 //!   config/hil.yaml's ρ∞ = 0.8, and the coupled one with the period
 //!   correction (`period_correction`) at the divisors of 1 ms up to
 //!   10⁻³ s (which its start refuses), the last also with a Newton
-//!   tolerance of 10⁻⁶ (`newton_tolerance`) instead of 10⁻⁹. Each a whole command (`simulate`, the script) over
-//!   2 s with a CSV row every 1 ms, timed from start to exit; ROUNDS
-//!   rounds (default 3), every case once per round, the best time kept;
-//!   after each, the same command over 1 ms (its fixed cost: process,
-//!   start, output), best kept too.
+//!   tolerance of 10⁻⁶ (`newton_tolerance`) instead of 10⁻⁹. Each a whole
+//!   command (`simulate`, the script) over 2 s with a CSV row of the
+//!   same seven columns every 1 ms (`COLUMNS`) onto a tmpfs where there is one (`Scratch`: the disk's sync in
+//!   neither code's time), timed from start to exit; ROUNDS rounds
+//!   (default 3), every case once per round, the best time kept; after
+//!   each, the same command over 1 ms (its fixed cost: process, start,
+//!   output), best kept too.
 //! - **The errors:** rms and max of mid_defl's difference from the
 //!   reference at the 1-ms rows, as a share of the reference's peak
 //!   |mid_defl|; and |Δφ(2 s)|.
@@ -37,7 +39,8 @@
 //!   formulation), and the headline: at an equal error of 0.5 % rms, the
 //!   time of flexcrank's cheapest run that meets it over Exudyn's; then
 //!   how much of each is the fixed cost, and the ratio beyond it (what a
-//!   long run approaches).
+//!   long run approaches); the same at 0.1 %, and at 0.5 % with
+//!   |Δφ(2 s)| within 10⁻³ rad too (the configs' rule for their step).
 
 mod common;
 
@@ -65,7 +68,12 @@ const CORRECTED_STEPS: [f64; 9] = [
     1e-3,
 ];
 const REFERENCE_STEP: f64 = 2.5e-6;
+/// The columns flexcrank writes: those the script writes, so that both
+/// codes format and write the same numbers.
+const COLUMNS: &str = "t,phi,omega,psi,slider_x,slider_v,mid_defl";
 const GOAL_RMS: f64 = 0.5;
+/// The drift of φ at 2 s the configs' choice of step also holds to, rad.
+const GOAL_DPHI: f64 = 1e-3;
 /// A tighter accuracy, where the period correction's order shows more.
 const FINE_RMS: f64 = 0.1;
 /// flexcrank's series: name, formulation, spectral radius, period
@@ -146,6 +154,56 @@ impl Case {
             self.csv.with_extension("floor.csv").display().to_string(),
         );
         a
+    }
+}
+
+/// Where the timed runs write their CSVs: a directory of this run's own on
+/// the tmpfs at /dev/shm where there is one, so that neither code's time
+/// counts the disk (flexcrank syncs its CSV before it renames it into
+/// place, which costs 3–4 ms of a 2-s command on a virtual disk; the
+/// script does not sync), else `fallback`. Removed when dropped, a panic's
+/// unwinding included, where it is on the tmpfs.
+struct Scratch(PathBuf, bool);
+
+impl Scratch {
+    fn new(fallback: &Path) -> Self {
+        let shm = Path::new("/dev/shm");
+        let tmpfs = std::fs::read_to_string("/proc/mounts").is_ok_and(|m| {
+            m.lines().any(|l| {
+                let mut f = l.split_whitespace();
+                (f.nth(1), f.next()) == (Some("/dev/shm"), Some("tmpfs"))
+            })
+        });
+        if tmpfs {
+            let d = shm.join(format!("flexcrank-work-precision-{}", std::process::id()));
+            if std::fs::create_dir(&d).is_ok() {
+                return Scratch(d, true);
+            }
+        }
+        Scratch(fallback.to_path_buf(), false)
+    }
+
+    fn describe(&self) -> String {
+        if self.1 {
+            format!(
+                "{} (tmpfs: the disk's sync is in neither code's time)",
+                self.0.display()
+            )
+        } else {
+            format!(
+                "{} (no tmpfs at /dev/shm: flexcrank's times include its CSV's sync, the script's do not)",
+                self.0.display()
+            )
+        }
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if self.1 {
+            // Best effort: a directory left in /dev/shm is named by its PID.
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
     }
 }
 
@@ -290,6 +348,7 @@ fn main() {
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect();
+    let out = Scratch::new(&dir);
     let reference = dir.join(format!("reference-{key}.csv"));
     if !reference.exists() {
         let tmp = dir.join(format!("reference-{key}.csv.partial"));
@@ -305,7 +364,7 @@ fn main() {
 
     let mut cases: Vec<Case> = Vec::new();
     for &h in &EXUDYN_STEPS {
-        let csv = dir.join(format!("exudyn-{h:e}.csv"));
+        let csv = out.0.join(format!("exudyn-{h:e}.csv"));
         cases.push(Case {
             code: "Exudyn (ANCF, 8 elements)",
             h,
@@ -321,7 +380,7 @@ fn main() {
             &FLEX_STEPS
         };
         for &h in steps {
-            let csv = dir.join(format!("{f}-{rho}-{period}-{tol:?}-{h:e}.csv"));
+            let csv = out.0.join(format!("{f}-{rho}-{period}-{tol:?}-{h:e}.csv"));
             let cfg = config(&dir, f, h, rho, period, tol);
             cases.push(Case {
                 code,
@@ -335,6 +394,8 @@ fn main() {
                     DURATION.to_string(),
                     "--sample-interval".into(),
                     "0.001".into(),
+                    "--columns".into(),
+                    COLUMNS.into(),
                     "--output".into(),
                     csv.display().to_string(),
                 ],
@@ -364,6 +425,7 @@ fn main() {
         }
         eprintln!("round {} of {rounds} done", round + 1);
     }
+    println!("outputs: {}", out.describe());
     let mut results = Vec::new();
     for (((c, &wall), fixed), f) in cases.iter().zip(&best).zip(floor).zip(&failed) {
         if let Some(e) = f {
@@ -479,6 +541,28 @@ fn main() {
                 }
                 _ => println!("at {goal} % rms: {code}: no run of both codes meets it"),
             }
+        }
+    }
+    // The same with φ held too, as the configs' choice of step holds it
+    // (config/hil.yaml): the rms of mid_defl says nothing of the drift
+    // of the rigid motion, and at large steps the drift is the larger
+    // error.
+    let held = |code: &str| {
+        results
+            .iter()
+            .filter(|x| x.code == code && x.rms_pct <= GOAL_RMS && x.dphi <= GOAL_DPHI)
+            .min_by(|a, b| a.wall_per_s.total_cmp(&b.wall_per_s))
+    };
+    let exu = held("Exudyn (ANCF, 8 elements)");
+    for (code, ..) in FLEX_CODES {
+        match (held(code), exu) {
+            (Some(f), Some(e)) => println!(
+                "at {GOAL_RMS} % rms and abs(Δφ(2 s)) <= {GOAL_DPHI:e} rad: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
+                f.h, f.wall_per_s, e.h, e.wall_per_s, e.wall_per_s / f.wall_per_s
+            ),
+            _ => println!(
+                "at {GOAL_RMS} % rms and abs(Δφ(2 s)) <= {GOAL_DPHI:e} rad: {code}: no run of both codes meets it"
+            ),
         }
     }
     plot(&dir.join("work_precision.png"), &results);
