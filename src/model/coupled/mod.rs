@@ -221,4 +221,15 @@ impl Part {
     fn coords<'a>(&self, z: &'a [f64]) -> &'a [f64] {
         &z[self.offset..self.offset + self.body.n]
     }
+
+    /// The period correction's ΔM entry by entry, (i, j, ΔMᵢⱼ) over the
+    /// link's coordinates, row by row; nothing without the correction.
+    /// For the checks (`energy`): the residual keeps its own order.
+    fn dm_entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        let rows = &self.dm_rows;
+        self.dm_sub
+            .chunks_exact(rows.len().max(1))
+            .zip(rows)
+            .flat_map(move |(sub, &i)| sub.iter().zip(rows).map(move |(&d, &j)| (i, j, d)))
+    }
 }

@@ -178,14 +178,8 @@ impl Coupled {
     pub fn energy(&mut self) -> Result<(f64, f64), hub::NoClosure> {
         let mut m = self.mass_matrix()?;
         for part in [&self.crank, &self.rod] {
-            let rows = &part.dm_rows;
-            if rows.is_empty() {
-                continue;
-            }
-            for (sub, &i) in part.dm_sub.chunks_exact(rows.len()).zip(rows) {
-                for (d, &j) in sub.iter().zip(rows) {
-                    m[(part.offset + i, part.offset + j)] -= d;
-                }
+            for (i, j, d) in part.dm_entries() {
+                m[(part.offset + i, part.offset + j)] -= d;
             }
         }
         let zd = DVector::from_column_slice(&self.zd);
@@ -279,16 +273,12 @@ mod tests {
         let tol = 1e-12 * tp;
         assert!((tc - tp).abs() <= tol, "{tc:e} against {tp:e}");
         // ½żᵀΔMż, what the correction would have added.
-        let dm = {
-            let rows = &c.rod.dm_rows;
+        let dm: f64 = {
             let q = c.rod.coords(&c.zd);
-            let mut sum = 0.0;
-            for (sub, &i) in c.rod.dm_sub.chunks_exact(rows.len()).zip(rows) {
-                for (d, &j) in sub.iter().zip(rows) {
-                    sum += 0.5 * q[i] * d * q[j];
-                }
-            }
-            sum
+            c.rod
+                .dm_entries()
+                .map(|(i, j, d)| 0.5 * q[i] * d * q[j])
+                .sum()
         };
         println!(
             "kinetic {tp:e}, off by {:e}, the correction's share {dm:e}",
