@@ -22,11 +22,11 @@
 //!   10⁻³ s (which its start refuses), the last also with a Newton
 //!   tolerance of 10⁻⁶ (`newton_tolerance`) instead of 10⁻⁹. Each a whole
 //!   command (`simulate`, the script) over 2 s with a CSV row of the
-//!   same seven columns every 1 ms (`COLUMNS`) onto a tmpfs where there is one (`Scratch`: the disk's sync in
-//!   neither code's time), timed from start to exit; ROUNDS rounds
-//!   (default 3), every case once per round, the best time kept; after
-//!   each, the same command over 1 ms (its fixed cost: process, start,
-//!   output), best kept too.
+//!   same seven columns every 1 ms (`COLUMNS`), onto a tmpfs where there
+//!   is one (`Scratch`: the disk's sync in neither code's time), timed
+//!   from start to exit; ROUNDS rounds (default 3), every case once per
+//!   round, the best time kept; after each, the same command over 1 ms
+//!   (its fixed cost: process, start, output), best kept too.
 //! - **The errors:** rms and max of mid_defl's difference from the
 //!   reference at the 1-ms rows, as a share of the reference's peak
 //!   |mid_defl|; and |Δφ(2 s)|.

@@ -25,9 +25,10 @@ use super::{load_params, steps_for};
 /// Columns: t, phi, omega, alpha, psi, slider_x, slider_v, torque, mid_defl,
 /// then every elastic DOF (u<n>, w<n> in m; theta<n> in rad; node numbers as
 /// in the paper, O = 1; theta<n>_crank / theta<n>_rod at the crank pin), or
-/// those --columns names. SI units; phi is not wrapped. mid_defl is the rod midspan's transverse
-/// deflection relative to the chord A–B. The torque source in the config
-/// applies; `command` sources get zero supplied torque here.
+/// those --columns names. SI units; phi is not wrapped. mid_defl is the rod
+/// midspan's transverse deflection relative to the chord A–B. The torque
+/// source in the config applies; `command` sources get zero supplied torque
+/// here.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Mechanism config (ROS 2 parameter file), e.g. config/paper-max-stiffness.yaml.
