@@ -503,18 +503,19 @@ fn main() {
             100.0 * x.error_share
         );
     }
-    let cheapest = |code: &str, goal: f64| {
+    // The cheapest run of `code` within `goal` % rms and `dphi` rad.
+    let cheapest = |code: &str, goal: f64, dphi: f64| {
         results
             .iter()
-            .filter(|x| x.code == code && x.rms_pct <= goal)
+            .filter(|x| x.code == code && x.rms_pct <= goal && x.dphi <= dphi)
             .min_by(|a, b| a.wall_per_s.total_cmp(&b.wall_per_s))
     };
     // The headline at 0.5 %, word for word, then the same at a
     // tighter 0.1 %.
     for goal in [GOAL_RMS, FINE_RMS] {
-        let exu = cheapest("Exudyn (ANCF, 8 elements)", goal);
+        let exu = cheapest("Exudyn (ANCF, 8 elements)", goal, f64::INFINITY);
         for (code, ..) in FLEX_CODES {
-            match (cheapest(code, goal), exu) {
+            match (cheapest(code, goal, f64::INFINITY), exu) {
                 (Some(f), Some(e)) => {
                     println!(
                         "at {goal} % rms: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
@@ -547,15 +548,9 @@ fn main() {
     // (config/hil.yaml): the rms of mid_defl says nothing of the drift
     // of the rigid motion, and at large steps the drift is the larger
     // error.
-    let held = |code: &str| {
-        results
-            .iter()
-            .filter(|x| x.code == code && x.rms_pct <= GOAL_RMS && x.dphi <= GOAL_DPHI)
-            .min_by(|a, b| a.wall_per_s.total_cmp(&b.wall_per_s))
-    };
-    let exu = held("Exudyn (ANCF, 8 elements)");
+    let exu = cheapest("Exudyn (ANCF, 8 elements)", GOAL_RMS, GOAL_DPHI);
     for (code, ..) in FLEX_CODES {
-        match (held(code), exu) {
+        match (cheapest(code, GOAL_RMS, GOAL_DPHI), exu) {
             (Some(f), Some(e)) => println!(
                 "at {GOAL_RMS} % rms and abs(Δφ(2 s)) <= {GOAL_DPHI:e} rad: {code} at h = {:e} s takes {:.4} s per simulated s, Exudyn at h = {:e} s {:.4} s: Exudyn / flexcrank = {:.1}",
                 f.h, f.wall_per_s, e.h, e.wall_per_s, e.wall_per_s / f.wall_per_s

@@ -176,8 +176,8 @@ pub struct CsvOut {
     /// A row's text, kept from row to row.
     line: Vec<u8>,
     /// The columns written, as indices into [`STATE_COLUMNS`] then the
-    /// elastic DOFs; None: all of them, in that order.
-    pick: Option<Vec<usize>>,
+    /// elastic DOFs.
+    pick: Vec<usize>,
     tmp: PathBuf,
     dest: PathBuf,
 }
@@ -223,14 +223,14 @@ impl CsvOut {
         let f = File::create(&tmp)
             .with_context(|| format!("cannot create output {}", tmp.display()))?;
         let mut w = BufWriter::with_capacity(1 << 16, f);
-        let name = |i: usize| match STATE_COLUMNS.get(i) {
-            Some(n) => n,
-            None => dof_names[i - STATE_COLUMNS.len()].as_str(),
-        };
-        let all: Vec<usize> = (0..STATE_COLUMNS.len() + dof_names.len()).collect();
-        for (k, &i) in pick.as_deref().unwrap_or(&all).iter().enumerate() {
+        let pick = pick.unwrap_or_else(|| (0..STATE_COLUMNS.len() + dof_names.len()).collect());
+        for (k, &i) in pick.iter().enumerate() {
             let sep = if k > 0 { "," } else { "" };
-            write!(w, "{sep}{}", name(i))?;
+            let name = match STATE_COLUMNS.get(i) {
+                Some(n) => n,
+                None => dof_names[i - STATE_COLUMNS.len()].as_str(),
+            };
+            write!(w, "{sep}{name}")?;
         }
         writeln!(w)?;
         Ok(CsvOut {
@@ -249,28 +249,16 @@ impl CsvOut {
         ];
         let line = &mut self.line;
         line.clear();
-        match &self.pick {
-            None => {
-                for (i, &v) in head.iter().chain(&s.elastic).enumerate() {
-                    if i > 0 {
-                        line.push(b',');
-                    }
-                    push_number(line, v);
-                }
+        for (k, &i) in self.pick.iter().enumerate() {
+            if k > 0 {
+                line.push(b',');
             }
-            Some(pick) => {
-                for (k, &i) in pick.iter().enumerate() {
-                    if k > 0 {
-                        line.push(b',');
-                    }
-                    // The state's DOFs are the header's: one simulator's.
-                    let v = match head.get(i) {
-                        Some(&v) => v,
-                        None => s.elastic[i - head.len()],
-                    };
-                    push_number(line, v);
-                }
-            }
+            // The state's DOFs are the header's: one simulator's.
+            let v = match head.get(i) {
+                Some(&v) => v,
+                None => s.elastic[i - head.len()],
+            };
+            push_number(line, v);
         }
         line.push(b'\n');
         self.w

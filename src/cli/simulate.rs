@@ -171,10 +171,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         },
     });
     let strength = Strength::new(sim.config(), sim.node_info());
-    let pick = match &a.columns {
-        Some(names) => Some(pick_columns(names, sim.dof_names())?),
-        None => None,
-    };
+    let pick = a
+        .columns
+        .as_deref()
+        .map(|names| pick_columns(names, sim.dof_names()))
+        .transpose()?;
     let mut bag = SimBag::create(&a, &sim, &params)?;
     let mut out = CsvOut::create(&a.output, sim.dof_names(), pick)?;
     out.row(sim.state())?;
