@@ -629,6 +629,52 @@ fn a_saturated_run_stops_cleanly_at_the_small_strain_bound() {
     eprintln!("stopped at t = {stop} s after {rows} rows");
 }
 
+/// A step too large for the motion, offline: the paper's mechanism at
+/// n_rod = 8 with the period correction at 6·10⁻⁴ s (tests/coupled.rs
+/// has the figures). `simulate` stops at the step whose Newton iteration
+/// does not converge, exit 1, naming the time, the step and what to do,
+/// and the CSV holds the rows before it, finite: here the first, at rest.
+#[test]
+fn a_step_too_large_for_the_motion_stops_the_run_with_newtons_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(preset("paper-max-stiffness.yaml")).unwrap();
+    let edited = text
+        .replacen("n_rod: 2 ", "n_rod: 8 ", 1)
+        .replacen("formulation: ked ", "formulation: coupled ", 1)
+        .replacen(
+            "dt: 1.0e-5 ",
+            "period_correction: true\n    newton_tolerance: 1.0e-6\n    node:\n      publish_rate: 166.66666666666666\n    dt: 6.0e-4 ",
+            1,
+        );
+    assert_eq!(edited.matches("6.0e-4").count(), 1, "{edited}");
+    let cfg = dir.path().join("large-step.yaml");
+    std::fs::write(&cfg, edited).unwrap();
+    let out = dir.path().join("run.csv");
+    let o = flexcrank(&[
+        "simulate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--duration",
+        "0.6",
+        "--sample-interval",
+        "0.006",
+        "--output",
+        out.to_str().unwrap(),
+    ]);
+    assert_failed(&o, 1, "Newton's iteration did not converge at t = 0.0018 s");
+    let err = stderr(&o);
+    assert!(
+        err.contains("the simulation stopped")
+            && err
+                .contains("the step dt = 0.0006 s is too large for this motion: take a smaller dt"),
+        "{err}"
+    );
+    let t = common::csv_column(&out, "t");
+    let omega = common::csv_column(&out, "omega");
+    assert_eq!(t, vec![0.0], "{err}");
+    assert_eq!(omega, vec![0.0]);
+}
+
 /// The yield trip at the strain computed by hand from the CSV. The
 /// paper's KED mechanism under its law: for each row, the largest
 /// outer-fibre strain of both links, |Δp|/h + |v″| D/2 at every element

@@ -789,3 +789,87 @@ fn a_looser_newton_tolerance_saves_iterations_within_the_steps_error() {
     };
     assert_eq!(e.key, "newton_tolerance");
 }
+
+/// A step too large for the motion fails instead of committing what its
+/// iterations left. With the period correction at n_rod = 8 from rest
+/// under the paper's law, 5·10⁻⁴ s converges in every step (the
+/// work-precision bench's run, 0.18 % RMS of mid_defl against Exudyn);
+/// at 5.8·10⁻⁴ s four iterations leave 9.6 % of the largest acceleration
+/// in the fourth step, and at 6·10⁻⁴ s 6.7 % in the third (the corrections
+/// grow from the fourth on). Until 0.8.2 such a step was committed: the
+/// 5.8·10⁻⁴-s run went on to 13 % RMS error (max 31 %), the 6·10⁻⁴-s one
+/// to a crank speed of 1.8·10⁴ rad/s in its fifth step. Now the step
+/// fails with `NotConverged`, its time and dt named and its figures those
+/// of the documented rule (corrections growing, or θ/(1 − θ) of the last
+/// beyond the loosest tolerance, 10⁻³), and commits nothing: the engine
+/// holds, bit for bit, the state of an engine stepped only to the step
+/// before.
+#[test]
+fn a_step_whose_newton_iteration_cannot_converge_fails_and_commits_nothing() {
+    use flexcrank::model::StepError;
+    let at = |dt: f64| {
+        coupled(|r| {
+            r.mesh.n_rod = 8;
+            r.dt = dt;
+            r.period_correction = true;
+            r.newton_tolerance = Some(1e-6);
+        })
+    };
+    let good = at(5e-4);
+    let mut sim = Simulator::new(&good).unwrap();
+    sim.advance(2000, 0.0)
+        .expect("every step of 1 s at 5e-4 s converges");
+    for dt in [5.8e-4, 6e-4] {
+        let cfg = at(dt);
+        let mut c = Coupled::new(&cfg).unwrap();
+        let mut failed = None;
+        for k in 1..=10u64 {
+            if let Err(e) = c.step(k as f64 * dt, 0.0) {
+                failed = Some((k, e));
+                break;
+            }
+        }
+        let Some((k, e)) = failed else {
+            panic!("at {dt} s ten steps converged");
+        };
+        eprintln!("{dt} s: step {k}: {e}");
+        let StepError::NotConverged {
+            time,
+            dt: named,
+            iterations,
+            contraction: theta,
+            remaining,
+        } = e
+        else {
+            panic!("at {dt} s step {k}: {e:?}");
+        };
+        assert!(k >= 2, "the first steps converge: {k}");
+        assert_eq!((time, named), (k as f64 * dt, dt));
+        assert_eq!(iterations, flexcrank::model::coupled::MAX_ITERATIONS);
+        assert!(
+            theta >= 1.0 || theta * remaining > (1.0 - theta) * 1e-3,
+            "θ {theta}, last {remaining}"
+        );
+        let text = e.to_string();
+        assert!(
+            text.contains("did not converge") && text.contains(&format!("dt = {dt} s")),
+            "{text}"
+        );
+        let mut before = Coupled::new(&cfg).unwrap();
+        for j in 1..k {
+            before.step(j as f64 * dt, 0.0).unwrap();
+        }
+        let bits = |c: &Coupled| {
+            [c.coordinates(), c.rates(), c.accelerations()]
+                .concat()
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            bits(&c),
+            bits(&before),
+            "at {dt} s the failed step left no trace"
+        );
+    }
+}

@@ -76,6 +76,22 @@ pub enum StepError {
         /// The bound its size passed.
         bound: f64,
     },
+    /// The coupled step's Newton iteration used up its iterations without
+    /// converging: its corrections grew, or what they left exceeds what
+    /// the loosest tolerance accepts. The step is not committed.
+    #[error("Newton's iteration did not converge at t = {time} s: after {iterations} iterations its last correction is {remaining:.1e} of the largest acceleration, at a contraction of {contraction:.3} per iteration (growing from 1); the step dt = {dt} s is too large for this motion: take a smaller dt")]
+    NotConverged {
+        /// Time of the failed step's end, s.
+        time: f64,
+        /// The step, s.
+        dt: f64,
+        /// Iterations taken.
+        iterations: usize,
+        /// The last measured contraction θ = ‖Δₖ‖/‖Δₖ₋₁‖ (≥ 1: growing).
+        contraction: f64,
+        /// The last correction's size relative to the stopping rule's scale.
+        remaining: f64,
+    },
     /// The elastic solve failed.
     #[error("elastic solve failed at t = {time} s")]
     Elastic {

@@ -33,7 +33,11 @@
 //! corrections still to come,
 //! θ/(1 − θ)‖Δ‖∞ at the last measured contraction θ = ‖Δ₂‖/‖Δ₁‖, are at
 //! most [`TOLERANCE`] × max(‖z̈ₙ‖∞, 1) (the last step's accelerations),
-//! or after [`MAX_ITERATIONS`]. θ is measured whenever a step takes a
+//! or after [`MAX_ITERATIONS`]; a step whose iterations are used up with
+//! corrections that grow, or that leave more than the loosest tolerance
+//! would (10⁻³), fails instead of committing an unconverged state (a step
+//! too large for the motion: with the period correction at 6·10⁻⁴ s the
+//! iteration diverges in the fourth step from rest). θ is measured whenever a step takes a
 //! second iteration, and at least every 100 steps. On the paper's
 //! mechanism a step then takes 1.01 iterations on average (the second
 //! ones are the due measurements), and φ after 1 s is within ~1e-12 rad
@@ -135,6 +139,12 @@ pub const MAX_ITERATIONS: usize = 4;
 /// The default Newton tolerance, relative to the largest acceleration (see
 /// the module documentation for what it leaves in φ).
 pub const TOLERANCE: f64 = 1e-9;
+
+/// A step that used up its iterations fails
+/// ([`crate::model::StepError::NotConverged`]) where the corrections still
+/// to come exceed this × the stopping rule's scale, or grow: the loosest
+/// Newton tolerance a config may set (`newton_tolerance`).
+const NOT_CONVERGED: f64 = 1e-3;
 
 /// A step re-measures the contraction with a second iteration at least
 /// this often.

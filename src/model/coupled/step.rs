@@ -17,7 +17,7 @@ use super::body::{Body, Forces, Frame, HELD};
 use super::hub::{Angle, Hub};
 use super::residual::Which;
 use super::ringing::{Ringing, ORDER};
-use super::{Coupled, Options, Part, THETA_AGE};
+use super::{Coupled, Options, Part, NOT_CONVERGED, THETA_AGE};
 use crate::fem::band::NotPositiveDefinite;
 use crate::fem::mesh::Link;
 use crate::model::state::{NodeDeflection, NodeInfo, State};
@@ -467,6 +467,7 @@ impl Formulation for Coupled {
         // A measurement is due: take a second iteration whatever the first.
         let due = self.theta_age >= THETA_AGE;
         let mut last = f64::NAN;
+        let (mut size, mut measured, mut converged) = (0.0, false, false);
         for k in 0..most {
             let hub = self.residual(Which::New, command).map_err(closure)?;
             self.correct(&hub)
@@ -474,18 +475,20 @@ impl Formulation for Coupled {
             for (a, d) in self.zddn.iter_mut().zip(&self.res) {
                 *a += d;
             }
-            let size = max_abs(&self.res);
+            size = max_abs(&self.res);
             update(self);
             self.iterations_taken += 1;
             if tol == 0.0 {
                 continue;
             }
             if size == 0.0 {
+                converged = true;
                 break;
             }
             if k > 0 {
                 self.theta = size / last;
                 self.theta_age = 0;
+                measured = true;
             }
             last = size;
             if k == 0 && due {
@@ -495,8 +498,27 @@ impl Formulation for Coupled {
             // contraction θ.
             let theta = self.theta;
             if theta < 1.0 && theta * size <= (1.0 - theta) * tol * scale {
+                converged = true;
                 break;
             }
+        }
+        // Used up: the same rule at the loosest tolerance a config may
+        // set, where this step measured its contraction (a correction at
+        // the step's own tolerance is converged whatever its ratio, which
+        // is round-off's there).
+        let theta = self.theta;
+        if measured
+            && !converged
+            && size > tol * scale
+            && (theta >= 1.0 || theta * size > (1.0 - theta) * NOT_CONVERGED * scale)
+        {
+            return Err(StepError::NotConverged {
+                time,
+                dt,
+                iterations: most,
+                contraction: theta,
+                remaining: size / scale,
+            });
         }
         self.theta_age = self.theta_age.saturating_add(1);
         let mut finite = true;
