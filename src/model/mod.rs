@@ -79,7 +79,7 @@ pub enum StepError {
     /// The coupled step's Newton iteration used up its iterations without
     /// converging: its corrections grew, or what they left exceeds what
     /// the loosest tolerance accepts. The step is not committed.
-    #[error("Newton's iteration did not converge at t = {time} s: after {iterations} iterations its last correction is {remaining:.1e} of the largest acceleration, at a contraction of {contraction:.3} per iteration (growing from 1); the step dt = {dt} s is too large for this motion: take a smaller dt")]
+    #[error("Newton's iteration did not converge at t = {time} s: after {iterations} iterations its last correction is {remaining:.1e} of the largest acceleration, their ratio from one iteration to the next {contraction:.3} (above 1 they grow); the step dt = {dt} s is too large for this motion: take a smaller dt")]
     NotConverged {
         /// Time of the failed step's end, s.
         time: f64,

@@ -36,9 +36,10 @@
 //! or after [`MAX_ITERATIONS`]; a step whose iterations are used up with
 //! corrections that grow, or that leave more than the loosest tolerance
 //! would (10⁻³), fails instead of committing an unconverged state (a step
-//! too large for the motion: with the period correction at 6·10⁻⁴ s the
-//! iteration diverges in the fourth step from rest). θ is measured whenever a step takes a
-//! second iteration, and at least every 100 steps. On the paper's
+//! too large for the motion: with the period correction at 6·10⁻⁴ s from
+//! rest the third step leaves 6.7 % of the largest acceleration, and the
+//! fourth would diverge). θ is measured whenever a step takes a second
+//! iteration, and at least every 100 steps. On the paper's
 //! mechanism a step then takes 1.01 iterations on average (the second
 //! ones are the due measurements), and φ after 1 s is within ~1e-12 rad
 //! of the converged discrete solution (six iterations every step); the
