@@ -575,6 +575,30 @@ fn hil_under_law(dir: &Path, mt0: f64, extra: &[(&str, &str)]) -> String {
     path.display().to_string()
 }
 
+/// `simulate` of `cfg` over 2 s into `out`.
+fn simulate_2s(cfg: &str, out: &str) -> Output {
+    flexcrank(&[
+        "simulate",
+        "--config",
+        cfg,
+        "--duration",
+        "2",
+        "--output",
+        out,
+    ])
+}
+
+/// The number that follows `key` in `text`.
+fn number_after(text: &str, key: &str) -> f64 {
+    let at = text
+        .find(key)
+        .unwrap_or_else(|| panic!("`{key}` in {text}"))
+        + key.len();
+    let rest = &text[at..];
+    let end = rest.find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'));
+    rest[..end.unwrap_or(rest.len())].parse().unwrap()
+}
+
 /// The plant at its limit offline: hil.yaml's maximal torque, 2 N·m, held
 /// from rest. The rod whips; `simulate` stops at the step whose midspan
 /// deflection passes the small-strain bound (node.validity: trip, 1 % of
@@ -587,15 +611,7 @@ fn a_saturated_run_stops_cleanly_at_the_small_strain_bound() {
     let cfg = hil_under_law(dir.path(), 2.0, &[]);
     let out = dir.path().join("run.csv");
     let out_s = out.display().to_string();
-    let o = flexcrank(&[
-        "simulate",
-        "--config",
-        &cfg,
-        "--duration",
-        "2",
-        "--output",
-        &out_s,
-    ]);
+    let o = simulate_2s(&cfg, &out_s);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
@@ -605,14 +621,8 @@ fn a_saturated_run_stops_cleanly_at_the_small_strain_bound() {
         "{err}"
     );
     // "... holds the N rows up to t = T0 s): rod midspan deflection D mm at t = T s ..."
-    let number_after = |key: &str| -> f64 {
-        let at = err.find(key).unwrap_or_else(|| panic!("`{key}` in {err}")) + key.len();
-        let rest = &err[at..];
-        let end = rest.find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'));
-        rest[..end.unwrap_or(rest.len())].parse().unwrap()
-    };
-    let rows = number_after("holds the ") as usize;
-    let stop = number_after("mm at t = ");
+    let rows = number_after(&err, "holds the ") as usize;
+    let stop = number_after(&err, "mm at t = ");
     let t = common::csv_column(&out, "t");
     let defl = common::csv_column(&out, "mid_defl");
     assert_eq!(t.len(), rows, "the rows the message counts");
@@ -673,6 +683,58 @@ fn a_step_too_large_for_the_motion_stops_the_run_with_newtons_reason() {
     let omega = common::csv_column(&out, "omega");
     assert_eq!(t, vec![0.0], "{err}");
     assert_eq!(omega, vec![0.0]);
+}
+
+/// The same torque with `node.validity: warn` and a rod that does not
+/// yield (`rod.yield_strength` 5 GPa; at 276 MPa it yields at 0.322 s,
+/// first): the run goes on past the
+/// small-strain bound, warned once, until the rod's whip outruns the
+/// Newton matrix (measured: corrections growing by 1.7 per iteration at
+/// 0.458 s, at 19.4 mm). `simulate` stops at that step, exit 1, with
+/// Newton's reason and the deflection of the last good step against the
+/// bound (before 0.8.2 such runs went on, committing unconverged steps:
+/// to 45 mm in 10 s under the same torque as a command). The CSV is whole
+/// and holds the rows up to the last before the failed step, the last of
+/// them past the bound.
+#[test]
+fn past_the_small_strain_bound_newtons_failure_names_the_deflection() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = hil_under_law(
+        dir.path(),
+        2.0,
+        &[
+            ("validity: trip", "validity: warn"),
+            ("yield_strength: 276.0e6", "yield_strength: 5.0e9"),
+        ],
+    );
+    let out = dir.path().join("run.csv");
+    let out_s = out.display().to_string();
+    let o = simulate_2s(&cfg, &out_s);
+    let err = stderr(&o);
+    assert_failed(&o, 1, "Newton's iteration did not converge at t = ");
+    assert!(
+        err.contains("exceeds 4.000 mm (1 % of the rod)")
+            && err.contains("is past the small-strain model's 4.000 mm (1 % of the rod)"),
+        "{err}"
+    );
+    let stop = number_after(&err, "did not converge at t = ");
+    let deflection = number_after(&err, "the rod's midspan deflection ");
+    let rows = number_after(&err, "holds the ") as usize;
+    let t = common::csv_column(&out, "t");
+    let defl = common::csv_column(&out, "mid_defl");
+    assert_eq!(t.len(), rows);
+    let last = *t.last().unwrap();
+    assert!(
+        last < stop && stop - last <= 1e-3 + 1e-9,
+        "{last} then {stop}"
+    );
+    assert!(deflection > 4.0, "{deflection} mm");
+    assert!(
+        defl.last().unwrap().abs() > 0.004,
+        "the last row is past the bound"
+    );
+    assert!(defl.iter().all(|d| d.is_finite()));
+    eprintln!("stopped at t = {stop} s at {deflection} mm");
 }
 
 /// The yield trip at the strain computed by hand from the CSV. The

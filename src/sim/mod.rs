@@ -183,6 +183,23 @@ impl Simulator {
         &self.state
     }
 
+    /// What the state adds to why a step failed: where a step failed to
+    /// converge ([`StepError::NotConverged`]) with the rod already past
+    /// the small-strain bound ([`ModelConfig::deflection_limit`], 1 % of
+    /// it; the state is the last good step's), the error and that the
+    /// motion has left the model; otherwise the error alone.
+    pub fn explain(&self, e: &StepError) -> String {
+        let (d, limit) = (self.state.mid_defl.abs(), self.config.deflection_limit());
+        match e {
+            StepError::NotConverged { .. } if d > limit => format!(
+                "{e}; the rod's midspan deflection {:.3} mm is past the small-strain model's {:.3} mm (1 % of the rod)",
+                d * 1e3,
+                limit * 1e3
+            ),
+            _ => e.to_string(),
+        }
+    }
+
     /// Names of the elastic DOFs (the order of [`State::elastic`]).
     pub fn dof_names(&self) -> &[String] {
         self.engine.dof_names()
