@@ -23,7 +23,18 @@ use flexcrank::ros::topics::reliable;
 async fn foreign_layouts_under_our_type_names_are_refused() {
     let args = hil_ideal_args(&[], &["-p", "node.command_timeout:=60.0"]);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let mut node = start_node(71, &args);
+    // glibc's mmap threshold fixed at its default: without that, freeing
+    // a 10-MB block raises the threshold past it, the next ones come from
+    // the heap, and the allocator may keep that freed heap for reuse
+    // (+5.4 MB in one run with every sample acknowledged), which is not
+    // the node's keeping. Fixed, a block of this size is mapped and
+    // unmapped, and RSS shows what the node and RustDDS hold (+36 to
+    // +236 kB in four runs).
+    let mut node = start_node_env(
+        71,
+        &args,
+        &[("GLIBC_TUNABLES", "glibc.malloc.mmap_threshold=131072")],
+    );
     let mut peer = RustPeer::new(71, "hostile_watch");
     let cmd = peer.commands("/torque_command", reliable(10));
     let ms = peer.states("/mechanism_state");
@@ -50,7 +61,7 @@ async fn foreign_layouts_under_our_type_names_are_refused() {
         .sum();
     assert_eq!(total, 150, "every writer matched: {sent}");
     let big = sent["big"].as_u64().unwrap();
-    assert_eq!(big, 5, "the 10-MB writer matched: {sent}");
+    assert_eq!(big, 5, "every 10-MB sample acknowledged: {sent}");
     assert!(states > 100, "the node kept publishing: {states} states");
     // The small ones all; of the 10-MB ones at least one (joint_commands
     // keeps the last 1: a newer one may replace one not yet taken).
@@ -71,9 +82,12 @@ async fn foreign_layouts_under_our_type_names_are_refused() {
     // stops at the 1025th entry, and the DDS reader's reassembly is freed
     // once the sample is taken and a newer one replaces it in
     // joint_commands' keep-last-1 cache (a good command does). 2 MiB of
-    // slack for the allocator, against 10 MB a sample kept. (Sent 10 ms
-    // apart instead, fragments overflow the socket and RustDDS keeps the
-    // reassemblies that never complete: docs/ros.md, "Known limits".)
+    // slack, against 10 MB a sample kept. The peer writes each 10-MB
+    // sample once the last is acknowledged: one still being repaired when
+    // the next replaced it in the writer's history would never complete,
+    // and RustDDS keeps such reassemblies (docs/ros.md, "Known limits").
+    // A second apart without the wait, and without the fixed threshold
+    // above, one CI run ended +17 MB.
     let good = peer.publisher::<flexcrank::ros::msgs::JointState>(
         "/joint_commands",
         "sensor_msgs",

@@ -6,12 +6,13 @@ the node's command topics, in layouts that differ:
   would read as a huge finite number), and a single byte;
 - joint_commands: a header, then a name sequence claiming 2^31 - 1
   entries, then a few bytes; and a JointState of the right layout but
-  10 MB, 1.3 million positions (BIG times, a second apart: the node must
-  refuse it without decoding it all, and give the memory back).
+  10 MB, 1.3 million positions (BIG times, each acknowledged by the
+  node's reader before the next: the node must refuse it without decoding
+  it all, and give the memory back).
 
-Each kind goes out COUNT times, 10 ms apart, once its writer has matched
-the node's reader (samples before discovery are lost). Prints the counts
-sent as JSON.
+Each small kind goes out COUNT times, 10 ms apart, once its writer has
+matched the node's reader (samples before discovery are lost). Prints
+the counts sent (for the 10-MB kind, acknowledged) as JSON.
 
 usage: hostile.py COUNT BIG
 """
@@ -26,6 +27,7 @@ from cyclonedds.idl import IdlStruct
 from cyclonedds.idl.types import float64, int32, sequence, uint8, uint32
 from cyclonedds.pub import DataWriter
 from cyclonedds.topic import Topic
+from cyclonedds.util import duration
 
 COUNT = int(sys.argv[1])
 BIG = int(sys.argv[2])
@@ -62,7 +64,9 @@ class BigJointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
     effort: sequence[float64]
 
 
-def send(topic, sample, count=COUNT, gap=0.01):
+def send(topic, sample, count=COUNT, gap=0.01, acked=False):
+    """Writes `sample` `count` times, `gap` s apart, or (`acked`) each once
+    the last is acknowledged; returns how many went out (were acknowledged)."""
     # A participant per layout: one participant cannot hold two types of
     # one name.
     dp = DomainParticipant(DOMAIN)
@@ -74,11 +78,17 @@ def send(topic, sample, count=COUNT, gap=0.01):
         return 0
     # Give the reader's side of the match a moment to complete too.
     time.sleep(0.2)
+    done = 0
     for _ in range(count):
         w.write(sample)
-        time.sleep(gap)
+        if acked:
+            if not w.wait_for_acks(duration(seconds=20)):
+                break
+        else:
+            time.sleep(gap)
+        done += 1
     time.sleep(0.2)
-    return count
+    return done
 
 
 sent = {
@@ -91,8 +101,10 @@ sent = {
 big = BigJointState(sec=1, nanosec=2, frame_id="",
                     name=["crank_joint", "rod_joint", "slider_joint"],
                     position=[0.5] * (10 * 1024 * 1024 // 8), velocity=[], effort=[0.1])
-# A second apart, so that each arrives whole: 10 MB every 10 ms overflows
-# the node's socket, and RustDDS keeps the reassemblies that then never
-# complete (docs/ros.md, "Known limits").
-sent["big"] = send("rt/joint_commands", big, BIG, gap=1.0)
+# Each whole before the next: the writer keeps the last sample only, so
+# one whose lost fragments are still being repaired when the next is
+# written is never completed, and RustDDS keeps its 10-MB reassembly
+# (docs/ros.md, "Known limits"). A second apart without the wait, that
+# is usual but not certain.
+sent["big"] = send("rt/joint_commands", big, BIG, acked=True)
 print(json.dumps(sent), flush=True)
