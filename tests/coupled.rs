@@ -839,11 +839,13 @@ fn a_step_whose_newton_iteration_cannot_converge_fails_and_commits_nothing() {
             iterations,
             contraction: theta,
             remaining,
+            past_small_strain,
         } = e
         else {
             panic!("at {dt} s step {k}: {e:?}");
         };
         assert!(k >= 2, "the first steps converge: {k}");
+        assert_eq!(past_small_strain, None, "the engine has no bound to name");
         assert_eq!((time, named), (k as f64 * dt, dt));
         assert_eq!(iterations, flexcrank::model::coupled::MAX_ITERATIONS);
         assert!(

@@ -29,7 +29,7 @@ async fn foreign_layouts_under_our_type_names_are_refused() {
     // (+5.4 MB in one run with every sample acknowledged), which is not
     // the node's keeping. Fixed, a block of this size is mapped and
     // unmapped, and RSS shows what the node and RustDDS hold (+36 to
-    // +236 kB in four runs).
+    // +236 kB in six runs).
     let mut node = start_node_env(
         71,
         &args,

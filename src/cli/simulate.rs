@@ -6,7 +6,6 @@ use anyhow::Context;
 use flexcrank::bag::BagWriter;
 use flexcrank::fem::mesh::Link;
 use flexcrank::model::strength::Strength;
-use flexcrank::model::StepError;
 use flexcrank::rig::RigConfig;
 use flexcrank::ros::args::{Names, RosArgs};
 use flexcrank::ros::convert::{joint_state, mechanism_state, StateContext};
@@ -201,11 +200,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let st = match sim.advance(next - n, 0.0) {
             Ok(st) => st,
             Err(e) => {
-                let cause = match e {
-                    StepError::NotConverged { .. } => anyhow::anyhow!(sim.explain(&e)),
-                    e => e.into(),
-                };
-                return Err(stopped(cause, out, bag, rows, last_row, &a));
+                return Err(stopped(e.into(), out, bag, rows, last_row, &a));
             }
         };
         let peak = strength.peak(st);

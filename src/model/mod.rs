@@ -79,7 +79,7 @@ pub enum StepError {
     /// The coupled step's Newton iteration used up its iterations without
     /// converging: its corrections grew, or what they left exceeds what
     /// the loosest tolerance accepts. The step is not committed.
-    #[error("Newton's iteration did not converge at t = {time} s: after {iterations} iterations its last correction is {remaining:.1e} of the largest acceleration, their ratio from one iteration to the next {contraction:.3} (above 1 they grow); the step dt = {dt} s is too large for this motion: take a smaller dt")]
+    #[error("Newton's iteration did not converge at t = {time} s: after {iterations} iterations its last correction is {remaining:.1e} of the largest acceleration, their ratio from one iteration to the next {contraction:.3} (above 1 they grow); the step dt = {dt} s is too large for this motion: take a smaller dt{}", past_the_model(.past_small_strain))]
     NotConverged {
         /// Time of the failed step's end, s.
         time: f64,
@@ -91,6 +91,11 @@ pub enum StepError {
         contraction: f64,
         /// The last correction's size relative to the stopping rule's scale.
         remaining: f64,
+        /// Where the last good step was already past the small-strain
+        /// bound: the rod's midspan deflection and the bound, m (set by
+        /// [`crate::Simulator`], which holds the bound; None from the
+        /// engine).
+        past_small_strain: Option<(f64, f64)>,
     },
     /// The elastic solve failed.
     #[error("elastic solve failed at t = {time} s")]
@@ -101,6 +106,18 @@ pub enum StepError {
         #[source]
         failure: StepFailure,
     },
+}
+
+/// [`StepError::NotConverged`]'s note of a motion past the small-strain
+/// model, or nothing.
+fn past_the_model(past: &Option<(f64, f64)>) -> String {
+    past.map_or(String::new(), |(d, limit)| {
+        format!(
+            "; the rod's midspan deflection {:.3} mm is past the small-strain model's {:.3} mm (1 % of the rod)",
+            d * 1e3,
+            limit * 1e3
+        )
+    })
 }
 
 /// A quantity a step's result is held within.

@@ -530,7 +530,6 @@ impl Ticker {
                 value.abs() * 1e3,
                 bound * 1e3
             ),
-            StepError::NotConverged { .. } => format!("solver error: {}", self.sim.explain(e)),
             _ => format!("solver error: {}", crate::error_chain(e)),
         }
     }

@@ -183,23 +183,6 @@ impl Simulator {
         &self.state
     }
 
-    /// What the state adds to why a step failed: where a step failed to
-    /// converge ([`StepError::NotConverged`]) with the rod already past
-    /// the small-strain bound ([`ModelConfig::deflection_limit`], 1 % of
-    /// it; the state is the last good step's), the error and that the
-    /// motion has left the model; otherwise the error alone.
-    pub fn explain(&self, e: &StepError) -> String {
-        let (d, limit) = (self.state.mid_defl.abs(), self.config.deflection_limit());
-        match e {
-            StepError::NotConverged { .. } if d > limit => format!(
-                "{e}; the rod's midspan deflection {:.3} mm is past the small-strain model's {:.3} mm (1 % of the rod)",
-                d * 1e3,
-                limit * 1e3
-            ),
-            _ => e.to_string(),
-        }
-    }
-
     /// Names of the elastic DOFs (the order of [`State::elastic`]).
     pub fn dof_names(&self) -> &[String] {
         self.engine.dof_names()
@@ -267,8 +250,22 @@ impl Simulator {
             } else {
                 0.0
             };
-            if let Err(e) = self.engine.step(time, torque) {
+            if let Err(mut e) = self.engine.step(time, torque) {
                 self.counters.failures += 1;
+                // A step that failed commits nothing: the probe is the
+                // last good step's.
+                if let StepError::NotConverged {
+                    past_small_strain, ..
+                } = &mut e
+                {
+                    let (d, limit) = (
+                        self.engine.probe().mid_defl.abs(),
+                        self.config.deflection_limit(),
+                    );
+                    if d > limit {
+                        *past_small_strain = Some((d, limit));
+                    }
+                }
                 result = Err(e);
                 break;
             }

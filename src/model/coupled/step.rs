@@ -518,6 +518,7 @@ impl Formulation for Coupled {
                 iterations: most,
                 contraction: theta,
                 remaining: size / scale,
+                past_small_strain: None,
             });
         }
         self.theta_age = self.theta_age.saturating_add(1);
